@@ -1,0 +1,87 @@
+"""Scene-sizing rules of DESIGN.md ("Scenes"), as pure functions of plain numbers (µm, degrees).
+
+These rules give the config its derived defaults (micro-zone depth, cut length) and the
+steadiness test its block length, so a scene models only what it needs.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+# The paper's SPH damage depths below the cutting plane (section 4.1.2): 12/24/24 µm at
+# 0/45/90°, 48 µm at 135° (the FEM damage depth there), back to 12 µm at 180°.
+DAMAGE_DEPTH_TABLE_DEG = (0.0, 45.0, 90.0, 135.0, 180.0)
+DAMAGE_DEPTH_TABLE_UM = (12.0, 24.0, 24.0, 48.0, 12.0)
+
+# The paper's chip period at 0° (section 4.1.2: interface crack ~30 µm ahead of the tool).
+MAX_PERIOD_ALONG_CUT_UM = 30.0
+
+# Room ahead of the tool's final position for the 0° interface crack (DESIGN.md).
+AHEAD_OF_TOOL_UM = 30.0
+
+# Window in which the bouncing back is measured and the recovery tested (DESIGN.md,
+# "Bouncing back": converged when the mean surface changed < 0.2 µm over 10 µm of travel).
+MEASURING_WINDOW_UM = 10.0
+
+
+def damage_depth_um(theta_deg: float) -> float:
+    """d(θ): linear through the paper's damage depths, periodic with 180°."""
+    t = float(theta_deg) % 180.0
+    return float(np.interp(t, DAMAGE_DEPTH_TABLE_DEG, DAMAGE_DEPTH_TABLE_UM))
+
+
+def micro_zone_depth_um(theta_deg: float, depth_of_cut_um: float) -> float:
+    """Depth of the resolved zone below the cutting plane: max(2 × depth of cut, d(θ))."""
+    return max(2.0 * depth_of_cut_um, damage_depth_um(theta_deg))
+
+
+def layer_period_2d_um(fibre_diameter_um: float, volume_fraction: float) -> float:
+    """Period normal to the fibres of the 2D layer layout: D / Vf (12.5 µm at 7.5 µm, 60 %)."""
+    return fibre_diameter_um / volume_fraction
+
+
+def square_cell_3d_um(fibre_diameter_um: float, volume_fraction: float) -> float:
+    """Side of the square packing cell of the 3D layout: s = D·sqrt(π / (4 Vf))."""
+    return fibre_diameter_um * math.sqrt(math.pi / (4.0 * volume_fraction))
+
+
+def period_normal_um(dimension: int, fibre_diameter_um: float, volume_fraction: float) -> float:
+    """P: the layout's period normal to the fibres (2D layers or 3D packing cell)."""
+    if dimension == 2:
+        return layer_period_2d_um(fibre_diameter_um, volume_fraction)
+    return square_cell_3d_um(fibre_diameter_um, volume_fraction)
+
+
+def period_along_cut_um(theta_deg: float, period_normal: float) -> float:
+    """p(θ) = min(P / |sin θ|, 30 µm)."""
+    s = abs(math.sin(math.radians(theta_deg)))
+    if s * MAX_PERIOD_ALONG_CUT_UM <= period_normal:
+        return MAX_PERIOD_ALONG_CUT_UM
+    return period_normal / s
+
+
+def flank_contact_length_um(bouncing_back_um: float, clearance_deg: float) -> float:
+    """Length behind the edge over which the recovered surface touches the flank: bb / tan γ."""
+    return bouncing_back_um / math.tan(math.radians(clearance_deg))
+
+
+def default_cut_length_um(
+    theta_deg: float,
+    depth_of_cut_um: float,
+    edge_radius_um: float,
+    clearance_deg: float,
+    period_normal: float,
+) -> float:
+    """DESIGN.md "Cut length": transient (≈ depth of cut) + 2 p(θ) + flank contact + window.
+
+    The flank contact length uses the edge radius as the expected bouncing back (the paper's
+    0° finding, section 4.3).
+    """
+    return (
+        depth_of_cut_um
+        + 2.0 * period_along_cut_um(theta_deg, period_normal)
+        + flank_contact_length_um(edge_radius_um, clearance_deg)
+        + MEASURING_WINDOW_UM
+    )
