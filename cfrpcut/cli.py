@@ -1,0 +1,254 @@
+"""The `cfrpcut` command line (Typer).
+
+User errors — a bad case file, a bad override, a missing or damaged file — print one line
+``error: ...`` on stderr and exit with code 2, with nothing written; never a traceback.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+
+from cfrpcut import __version__
+from cfrpcut.config import Case, ConfigError, case_to_yaml, load_case
+
+app = typer.Typer(
+    name="cfrpcut",
+    help="Micro-scale orthogonal cutting of UD-CFRP with SPH and FEM.\n\n"
+         "Example: cfrpcut init --method sph --orientation 45 > case.yaml && "
+         "cfrpcut run case.yaml --out results",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+    context_settings={"help_option_names": ["-h", "--help"]},
+)
+
+EXIT_USER_ERROR = 2
+
+SetOption = Annotated[
+    Optional[list[str]],
+    typer.Option("--set", metavar="PATH=VALUE",
+                 help="Override a field, e.g. --set tool.rake_deg=20 (repeatable; the value is "
+                      "YAML; validated like the file; method.kind replaces the method block)."),
+]
+
+
+def fail(message: str) -> None:
+    """Print a one-line user error and exit with code 2."""
+    typer.echo(f"error: {' '.join(str(message).split())}", err=True)
+    raise typer.Exit(EXIT_USER_ERROR)
+
+
+def _load(config: Path, overrides: list[str] | None) -> Case:
+    try:
+        return load_case(config, overrides or [])
+    except ConfigError as e:
+        fail(str(e))
+        raise  # unreachable
+
+
+def _version(value: bool) -> None:
+    if value:
+        typer.echo(f"cfrpcut {__version__}")
+        raise typer.Exit(0)
+
+
+@app.callback()
+def main(
+    version: Annotated[bool, typer.Option("--version", callback=_version, is_eager=True,
+                                          help="Print the version and exit.")] = False,
+) -> None:
+    """Micro-scale orthogonal cutting of UD-CFRP with SPH and FEM.
+
+    Example: cfrpcut init --method sph --orientation 45 > case.yaml; cfrpcut run case.yaml
+    """
+
+
+def _case_lines(case: Case) -> list[str]:
+    wp, cut = case.workpiece, case.cut
+    return [
+        f"case {case.name}: {case.method.kind.upper()} {case.dimension}D, "
+        f"θ = {wp.fibre_orientation_deg:g}°, depth of cut {cut.depth_um:g} µm, "
+        f"{case.resolution_path.split('.')[-1]} {case.resolution_um:g} µm",
+        f"  cut length {cut.length_um:.1f} µm, micro zone {wp.micro_zone_depth_um:g} µm below "
+        f"the cutting plane, {wp.ahead_um:g} µm ahead",
+        f"  tool speed {case.tool_speed_m_per_s:.3g} m/s (× {case.time_scaling.speed_factor:g}), "
+        f"mass × {case.time_scaling.mass_factor:g}, scaled speed √f·s·v = "
+        f"{case.scaled_speed_m_per_s:.3g} m/s, inertial stress "
+        f"{100 * case.inertial_stress_ratio:.2g} % of the matrix yield",
+    ]
+
+
+@app.command()
+def validate(
+    config: Annotated[Path, typer.Argument(help="Case file (YAML).")],
+    set_: SetOption = None,
+    dump: Annotated[bool, typer.Option("--dump", help="Print the validated case as YAML "
+                                                      "(every field, derived values filled).")] = False,
+) -> None:
+    """Check a case file (and overrides) and build its scene, without running a solver.
+
+    Exits 0 if valid, 2 with a one-line error naming the field otherwise.
+
+    Example: cfrpcut validate configs/quickstart.yaml --set workpiece.fibre_orientation_deg=45
+    """
+    from cfrpcut.scene.zones import build_scene
+
+    case = _load(config, set_)
+    try:
+        scene = build_scene(case)  # the geometry must be buildable too (fast: no solver)
+    except ValueError as e:
+        fail(f"scene: {e}")
+        return
+    if dump:
+        typer.echo(case_to_yaml(case), nl=False)
+        return
+    typer.echo(f"ok: {config}")
+    for line in _case_lines(case):
+        typer.echo(line)
+    frac = getattr(scene, "micro_fibre_fraction", None)
+    if frac is not None:
+        typer.echo(f"  micro zone fibre fraction {frac:.3f} (requested "
+                   f"{case.workpiece.fibre_volume_fraction:g}; the zone's own, not the layout's)")
+
+
+@app.command()
+def run(
+    config: Annotated[Path, typer.Argument(help="Case file (YAML).")],
+    out: Annotated[Optional[Path], typer.Option("--out", "-o", help="Output directory "
+                                                 "(default: output.directory of the case).")] = None,
+    set_: SetOption = None,
+) -> None:
+    """Run one case and write OUT/<name>.h5.
+
+    Today this builds the scene and writes the config, provenance and scene (no solver yet).
+
+    Example: cfrpcut run configs/quickstart.yaml --out results --set method.spacing_um=1.5
+    """
+    from cfrpcut.runner import SOLVER_STATUS, RunError, run_case
+
+    case = _load(config, set_)
+    out_dir = out if out is not None else Path(case.output.directory)
+    for line in _case_lines(case):
+        typer.echo(line)
+    typer.echo(f"note: {SOLVER_STATUS}")
+    try:
+        path = run_case(case, out_dir)
+    except (RunError, ConfigError) as e:
+        fail(str(e))
+        return
+    typer.echo(f"wrote {path}")
+
+
+@app.command()
+def init(
+    method: Annotated[str, typer.Option("--method", help="sph or fem.")] = "sph",
+    orientation: Annotated[float, typer.Option("--orientation", help="Fibre orientation θ, "
+                                                "degrees in [0, 180).")] = 0.0,
+    dimension: Annotated[int, typer.Option("--dimension", help="2 or 3.")] = 2,
+) -> None:
+    """Print a commented case template (every field at the paper's default).
+
+    Example: cfrpcut init --method fem --orientation 135 > case.yaml
+    """
+    from cfrpcut.config.template import template_yaml
+
+    if method not in ("sph", "fem"):
+        fail(f"--method = {method!r}: must be one of 'sph', 'fem'")
+    if not (math.isfinite(orientation) and 0.0 <= orientation < 180.0):
+        fail(f"--orientation = {orientation:g}: must be >= 0 and < 180 (degrees)")
+    if dimension not in (2, 3):
+        fail(f"--dimension = {dimension}: must be 2 or 3")
+    try:
+        text = template_yaml(method=method, orientation_deg=orientation, dimension=dimension)
+    except Exception as e:  # a default that does not validate (e.g. 3D at 1 µm)
+        from pydantic import ValidationError
+
+        from cfrpcut.config import format_validation_error
+        if isinstance(e, ValidationError):
+            fail(f"the defaults do not validate for these options: {format_validation_error(e)}")
+        raise
+    typer.echo(text, nl=False)
+
+
+@app.command()
+def schema() -> None:
+    """Print the JSON schema of a case file.
+
+    Example: cfrpcut schema > case.schema.json
+    """
+    typer.echo(json.dumps(Case.model_json_schema(), indent=2, ensure_ascii=False))
+
+
+def _fmt(v) -> str:
+    if isinstance(v, float):
+        return f"{v:.6g}"
+    return str(v)
+
+
+@app.command()
+def info(
+    result: Annotated[Path, typer.Argument(help="Result file (.h5) written by cfrpcut run.")],
+) -> None:
+    """Print a summary table of a result file; a damaged file gives one line and exit 2.
+
+    Example: cfrpcut info results/quickstart.h5
+    """
+    from cfrpcut.results import hdf5
+
+    if not result.exists():
+        fail(f"{result}: no such file")
+    try:
+        res = hdf5.read_result(result)
+    except hdf5.ResultFileError as e:
+        fail(str(e))
+        return
+    _print_result(result, res)
+
+
+def _get(obj, name, default=None):
+    if isinstance(obj, dict):
+        return obj.get(name, default)
+    return getattr(obj, name, default)
+
+
+def _print_result(path: Path, res) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title=str(path), show_header=True, header_style="bold")
+    table.add_column("group")
+    table.add_column("item")
+    table.add_column("value", overflow="fold")
+    cfg = _get(res, "config_yaml") or _get(res, "config")
+    if isinstance(cfg, str):
+        try:
+            from cfrpcut.config import load_case_text
+            case = load_case_text(cfg, source=f"{path}:/config")
+            table.add_row("config", "case", case.name)
+            table.add_row("config", "method", f"{case.method.kind} {case.dimension}D")
+            table.add_row("config", "fibre_orientation_deg", _fmt(case.workpiece.fibre_orientation_deg))
+            table.add_row("config", "cut.length_um", _fmt(case.cut.length_um))
+        except ConfigError as e:
+            table.add_row("config", "(not valid for this version)", str(e))
+    for group in ("provenance", "scene_attrs", "summary"):
+        d = _get(res, group) or {}
+        for k, v in (d.items() if isinstance(d, dict) else []):
+            table.add_row(group, str(k), _fmt(v))
+    for group in ("scene", "history"):
+        d = _get(res, group) or {}
+        for k, v in (d.items() if isinstance(d, dict) else []):
+            shape = getattr(v, "shape", None)
+            table.add_row(group, str(k), f"array {tuple(shape)}" if shape is not None else _fmt(v))
+    frames = _get(res, "frames")
+    if frames:
+        table.add_row("frames", "count", str(len(frames)))
+    Console(width=120).print(table)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    app()

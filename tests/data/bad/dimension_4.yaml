@@ -1,0 +1,3 @@
+# expect: dimension
+version: 1
+dimension: 4

@@ -1,0 +1,5 @@
+# expect: materials.matrix.yield_MPa
+version: 1
+materials:
+  matrix:
+    yield_MPa: 130

@@ -1,0 +1,3 @@
+# expect: name
+version: 1
+name: ../evil

@@ -1,0 +1,3 @@
+# expect: mapping
+- version: 1
+- name: x

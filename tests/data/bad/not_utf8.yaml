@@ -1,0 +1,3 @@
+# expect: UTF-8
+version: 1
+name: ÿþ

@@ -1,0 +1,3 @@
+# expect: field name
+version: 1
+1: 2

@@ -1,0 +1,4 @@
+# expect: tool.rake_deg
+version: 1
+tool:
+  rake_deg: 95

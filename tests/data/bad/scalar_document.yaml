@@ -1,0 +1,2 @@
+# expect: mapping
+just some text

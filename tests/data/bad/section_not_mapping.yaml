@@ -1,0 +1,3 @@
+# expect: tool
+version: 1
+tool: 5

@@ -1,0 +1,4 @@
+# expect: runtime.threads
+version: 1
+runtime:
+  threads: 0

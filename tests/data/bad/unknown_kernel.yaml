@@ -1,0 +1,5 @@
+# expect: method.kernel
+version: 1
+method:
+  kind: sph
+  kernel: gaussian

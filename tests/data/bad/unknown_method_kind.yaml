@@ -1,0 +1,4 @@
+# expect: method.kind
+version: 1
+method:
+  kind: bem

@@ -1,0 +1,3 @@
+# expect: colour
+version: 1
+colour: blue

@@ -1,0 +1,2 @@
+# expect: version
+version: 2

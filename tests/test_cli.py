@@ -1,0 +1,160 @@
+"""The command line: help with an example on every command, version, init → validate,
+schema, run writes a readable result, info summarises it and rejects a damaged file."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+import yaml
+from typer.testing import CliRunner
+
+from cfrpcut import __version__
+from cfrpcut.cli import app
+from cfrpcut.config import Case, load_case_text
+
+ROOT = Path(__file__).resolve().parents[1]
+QUICK = ROOT / "configs" / "quickstart.yaml"
+runner = CliRunner()
+COMMANDS = ["run", "validate", "init", "info", "schema"]
+
+
+def test_version():
+    r = runner.invoke(app, ["--version"])
+    assert r.exit_code == 0 and r.output.strip() == f"cfrpcut {__version__}"
+
+
+@pytest.mark.parametrize("cmd", COMMANDS)
+def test_help_has_an_example(cmd):
+    r = runner.invoke(app, [cmd, "--help"])
+    assert r.exit_code == 0
+    assert "Example" in r.output and f"cfrpcut {cmd}" in r.output
+
+
+def test_top_level_help():
+    r = runner.invoke(app, ["--help"])
+    assert r.exit_code == 0 and all(c in r.output for c in COMMANDS)
+
+
+@pytest.mark.parametrize("method", ["sph", "fem"])
+@pytest.mark.parametrize("theta", ["0", "45", "90", "135"])
+def test_init_then_validate(method, theta, tmp_path):
+    r = runner.invoke(app, ["init", "--method", method, "--orientation", theta])
+    assert r.exit_code == 0
+    p = tmp_path / "case.yaml"
+    p.write_text(r.stdout)
+    v = runner.invoke(app, ["validate", str(p)])
+    assert v.exit_code == 0, v.output
+    c = load_case_text(r.stdout)
+    assert c.method.kind == method and c.workpiece.fibre_orientation_deg == float(theta)
+
+
+@pytest.mark.parametrize("args", [["--method", "bem"], ["--orientation", "180"],
+                                  ["--dimension", "4"]])
+def test_init_bad_options(args):
+    r = runner.invoke(app, ["init", *args])
+    assert r.exit_code == 2 and len(r.output.splitlines()) == 1 and r.output.startswith("error:")
+
+
+def test_validate_dump_round_trips():
+    r = runner.invoke(app, ["validate", str(QUICK), "--dump", "--set", "tool.rake_deg=20"])
+    assert r.exit_code == 0
+    c = load_case_text(r.stdout)
+    assert c.tool.rake_deg == 20.0 and c.cut.length_um == 40.0
+    assert yaml.safe_load(r.stdout)["workpiece"]["micro_zone_depth_um"] == 30.0  # filled in
+
+
+def test_validate_reports_scaled_speed():
+    r = runner.invoke(app, ["validate", str(QUICK)])
+    assert r.exit_code == 0 and "scaled speed" in r.output and "25 m/s" in r.output
+
+
+def test_schema_is_json_of_the_model():
+    r = runner.invoke(app, ["schema"])
+    assert r.exit_code == 0
+    assert json.loads(r.stdout) == Case.model_json_schema()
+
+
+def test_run_writes_a_result_and_info_reads_it(tmp_path):
+    from cfrpcut.results.hdf5 import read_result
+
+    out = tmp_path / "res"
+    r = runner.invoke(app, ["run", str(QUICK), "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    assert "no solver" in r.output
+    files = sorted(p.name for p in out.iterdir())
+    assert files == ["quickstart.h5"]
+    res = read_result(out / "quickstart.h5")
+    assert load_case_text(res.config_yaml).model_dump() == load_case_text(
+        QUICK.read_text()).model_dump()
+    assert "phase_map" in res.scene
+    i = runner.invoke(app, ["info", str(out / "quickstart.h5")])
+    assert i.exit_code == 0 and "quickstart" in i.output and "provenance" in i.output
+
+
+def test_run_set_changes_the_name_and_the_file(tmp_path):
+    r = runner.invoke(app, ["run", str(QUICK), "--out", str(tmp_path), "--set", "name=other"])
+    assert r.exit_code == 0, r.output
+    assert [p.name for p in tmp_path.iterdir()] == ["other.h5"]
+
+
+def test_info_on_damaged_files(tmp_path):
+    out = tmp_path / "res"
+    assert runner.invoke(app, ["run", str(QUICK), "--out", str(out)]).exit_code == 0
+    good = (out / "quickstart.h5").read_bytes()
+    trunc = tmp_path / "trunc.h5"
+    trunc.write_bytes(good[: len(good) // 3])
+    junk = tmp_path / "junk.h5"
+    junk.write_bytes(b"not hdf5 at all\n" * 10)
+    for bad in (trunc, junk, tmp_path / "missing.h5"):
+        r = runner.invoke(app, ["info", str(bad)])
+        assert r.exit_code == 2, r.output
+        assert len(r.output.splitlines()) == 1 and str(bad) in r.output
+
+
+def test_unwritable_output_directory(tmp_path, monkeypatch):
+    # simulate a read-only directory (the tests may run as root, who can write anywhere)
+    import cfrpcut.runner
+
+    d = tmp_path / "ro"
+    d.mkdir()
+    monkeypatch.setattr(cfrpcut.runner, "_is_writable", lambda p: Path(p) != d)
+    r = runner.invoke(app, ["run", str(QUICK), "--out", str(d)])
+    assert r.exit_code == 2 and "not writable" in r.output.splitlines()[-1]
+    assert r.output.splitlines()[-1].startswith("error: ")
+    assert list(d.iterdir()) == []
+
+
+def test_output_path_is_a_file(tmp_path):
+    f = tmp_path / "f"
+    f.write_text("x")
+    r = runner.invoke(app, ["run", str(QUICK), "--out", str(f)])
+    assert r.exit_code == 2 and "not a directory" in r.output
+
+
+def test_full_disk_is_refused_before_the_run(tmp_path, monkeypatch):
+    import shutil as _shutil
+
+    import cfrpcut.runner
+
+    usage = _shutil.disk_usage(tmp_path)
+    monkeypatch.setattr(cfrpcut.runner.shutil, "disk_usage",
+                        lambda p: usage._replace(free=1000))
+    r = runner.invoke(app, ["run", str(QUICK), "--out", str(tmp_path / "o")])
+    assert r.exit_code == 2 and "MB free" in r.output.splitlines()[-1]
+    assert list((tmp_path / "o").iterdir()) == []
+
+
+def test_size_estimate_scales_with_frames():
+    from cfrpcut.config import load_case
+    from cfrpcut.runner import estimate_result_bytes
+    from cfrpcut.scene.zones import build_scene
+
+    a = load_case(QUICK, ["output.n_frames=10"])
+    b = load_case(QUICK, ["output.n_frames=110"])
+    ea, eb = estimate_result_bytes(a, build_scene(a)), estimate_result_bytes(b, build_scene(b))
+    # frames are linear in n_frames: 100 more frames of ~n nodes × 9 float32
+    s = build_scene(a)
+    n = s.micro_zone.width * s.micro_zone.height / 2.0 ** 2
+    assert 100 * n * 9 * 4 <= eb - ea <= 100 * (n + s.workpiece.width * s.workpiece.height / 100.0) * 9 * 4 + 1
