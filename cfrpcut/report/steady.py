@@ -1,0 +1,212 @@
+"""Steady-window statistics of a force history (DESIGN.md "Steady"; docs/analysis.md).
+
+Pure functions of numpy arrays. Tool displacement in µm (the history's
+`tool_displacement_m` × 1e6), forces in any unit (the results come back in the same unit,
+N/mm for `Fc_N_per_mm`). Averages are taken over *tool travel*, not samples: the signal is
+interpolated piecewise-linearly between samples and integrated exactly over each block, so
+the result does not depend on where the samples fall nor on a non-uniform sampling (the
+speed ramp).
+
+The steady window (the rule):
+- the transient ends `transient_um` after the tool's start: the travel to first contact plus
+  the depth of cut (`default_transient_um`) — the chip needs about one depth of cut of
+  travel to form (the primary shear plane reaches the free surface);
+- the window is the largest whole number n ≥ 1 of blocks of length p(θ)
+  (`cfrpcut.scene.rules.period_along_cut_um`) that fits between the end of the transient and
+  the last sample, counted back from the last sample (so the most developed part of the cut
+  is used and the window ends at the end of the run). Whole blocks average out the
+  microstructure period and, at 0°, the chip cycle.
+
+Standard error: batch means over the p-blocks, se = sd(block means) / √n. A force history
+is strongly autocorrelated (sampled far more densely than its correlation length, and
+periodic with the chip cycle at 0°); the naive σ/√N is then wrong by orders of magnitude, and
+an effective sample size from the autocorrelation function is ill-defined for a periodic
+signal (its autocorrelation does not decay). The means of whole p-blocks remove the
+periodic part exactly and are nearly independent once p exceeds the correlation length, so
+their scatter is the honest error. With n = 2 blocks the estimate has one degree of freedom:
+se is reported with `n_blocks` so a reader can judge it; for n < 2 it is NaN.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+# DESIGN.md "Steady": the means of Fc over the last two p-blocks agree within 10 %.
+STEADY_REL_TOL = 0.10
+
+
+@dataclass(frozen=True)
+class SteadyStats:
+    """Steady-window statistics of one series (same unit as the series; travel in µm)."""
+
+    mean: float
+    std: float
+    sem: float  # standard error of the mean, batch means over the p-blocks (NaN if n_blocks < 2)
+    n_blocks: int
+    block_means: tuple[float, ...]
+    window_start_um: float
+    window_end_um: float
+    period_um: float
+
+    def as_dict(self, prefix: str = "", unit_suffix: str = "") -> dict:
+        """Flat dict for /summary or a CSV row: {prefix}mean{unit_suffix}, ..."""
+        d = asdict(self)
+        return {
+            f"{prefix}mean{unit_suffix}": d["mean"],
+            f"{prefix}std{unit_suffix}": d["std"],
+            f"{prefix}sem{unit_suffix}": d["sem"],
+            f"{prefix}n_blocks": d["n_blocks"],
+            f"{prefix}window_start_um": d["window_start_um"],
+            f"{prefix}window_end_um": d["window_end_um"],
+        }
+
+
+@dataclass(frozen=True)
+class SteadyCheck:
+    """DESIGN.md steadiness test on the last two p-blocks."""
+
+    steady: bool
+    last_mean: float
+    previous_mean: float
+    rel_diff: float  # |last − previous| / (½(|last| + |previous|))
+    tol: float
+
+
+def default_transient_um(depth_of_cut_um: float, contact_travel_um: float = 0.0) -> float:
+    """Travel from the tool's start after which the window may begin: first contact + depth of cut."""
+    return float(contact_travel_um) + float(depth_of_cut_um)
+
+
+def _check(x_um, f) -> tuple[np.ndarray, np.ndarray]:
+    x = np.asarray(x_um, dtype=np.float64)
+    y = np.asarray(f, dtype=np.float64)
+    if x.ndim != 1 or y.shape != x.shape:
+        raise ValueError(f"displacement and series must be 1-D of equal length, got {x.shape} and {y.shape}")
+    if x.size < 2:
+        raise ValueError("need at least two samples")
+    if np.any(np.diff(x) < 0.0):
+        raise ValueError("tool displacement must be non-decreasing (the tool travels +x)")
+    if not (np.all(np.isfinite(x)) and np.all(np.isfinite(y))):
+        raise ValueError("displacement and series must be finite")
+    return x, y
+
+
+def _cumulative(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """C[i] = ∫_{x0}^{x_i} f dx of the piecewise-linear interpolant (trapezoid rule)."""
+    c = np.zeros_like(x)
+    c[1:] = np.cumsum(0.5 * (y[1:] + y[:-1]) * np.diff(x))
+    return c
+
+
+def _integral_to(x: np.ndarray, y: np.ndarray, c: np.ndarray, a: float) -> float:
+    """∫_{x0}^{a} of the piecewise-linear interpolant, exact for x0 ≤ a ≤ x_end."""
+    k = int(np.searchsorted(x, a, side="right")) - 1
+    k = min(max(k, 0), x.size - 2)
+    fa = float(np.interp(a, x, y))
+    return float(c[k] + 0.5 * (y[k] + fa) * (a - x[k]))
+
+
+def block_means(x_um, f, edges_um) -> np.ndarray:
+    """Mean of the piecewise-linear interpolant of f over each [edges[i], edges[i+1]] (µm)."""
+    x, y = _check(x_um, f)
+    e = np.asarray(edges_um, dtype=np.float64)
+    if e[0] < x[0] - 1e-9 or e[-1] > x[-1] + 1e-9:
+        raise ValueError(f"block edges [{e[0]:g}, {e[-1]:g}] µm outside the samples [{x[0]:g}, {x[-1]:g}] µm")
+    c = _cumulative(x, y)
+    integ = np.array([_integral_to(x, y, c, float(a)) for a in e])
+    return np.diff(integ) / np.diff(e)
+
+
+def steady_window_um(x_um, period_um: float, transient_um: float) -> tuple[float, float, int]:
+    """(start, end, n_blocks): whole p-blocks between the transient's end and the last sample.
+
+    n_blocks = 0 (and start = end) when not even one block fits.
+    """
+    x = np.asarray(x_um, dtype=np.float64)
+    if not period_um > 0.0:
+        raise ValueError(f"period_um = {period_um}: must be > 0")
+    end = float(x[-1])
+    begin = max(float(transient_um), float(x[0]))
+    # a relative slack so that a window that fits exactly is not lost to rounding
+    n = int(math.floor((end - begin) / period_um + 1e-9)) if end > begin else 0
+    return end - n * period_um, end, n
+
+
+def steady_stats(x_um, f, period_um: float, transient_um: float) -> SteadyStats:
+    """Mean, std, standard error (batch means over p-blocks) of f in the steady window.
+
+    x_um: tool displacement (µm), non-decreasing; f: the series; period_um: p(θ) in µm;
+    transient_um: travel (µm, from the tool's start) after which the window may begin.
+    std is the travel-weighted standard deviation of f in the window (the force's spread,
+    not the error of its mean). With no whole block after the transient every value is NaN.
+    """
+    x, y = _check(x_um, f)
+    start, end, n = steady_window_um(x, period_um, transient_um)
+    if n < 1:
+        nan = float("nan")
+        return SteadyStats(nan, nan, nan, 0, (), start, end, float(period_um))
+    edges = start + period_um * np.arange(n + 1)
+    edges[-1] = end
+    bm = block_means(x, y, edges)
+    mean = float(np.mean(bm))  # equal blocks: the window mean is the mean of the block means
+    sq = block_means(x, (y - mean) ** 2, np.array([start, end]))[0]
+    std = math.sqrt(max(sq, 0.0))
+    sem = float(np.std(bm, ddof=1) / math.sqrt(n)) if n >= 2 else float("nan")
+    return SteadyStats(mean, std, sem, n, tuple(float(b) for b in bm), start, end, float(period_um))
+
+
+def steadiness(x_um, fc, period_um: float, transient_um: float = 0.0, tol: float = STEADY_REL_TOL) -> SteadyCheck:
+    """DESIGN.md "Steady": the means of Fc over the last two p-blocks agree within `tol` (10 %).
+
+    The two blocks end at the last sample and must both lie after the transient; otherwise the
+    run is not (yet) steady. Agreement is relative to the mean magnitude of the two blocks:
+    |m_last − m_prev| ≤ tol · ½(|m_last| + |m_prev|); two zero means are not steady (no cut).
+    """
+    x, y = _check(x_um, fc)
+    end = float(x[-1])
+    start = end - 2.0 * period_um
+    nan = float("nan")
+    if start < max(float(transient_um), float(x[0])) - 1e-9 * max(1.0, abs(end)):
+        return SteadyCheck(False, nan, nan, nan, tol)
+    m_prev, m_last = block_means(x, y, np.array([start, end - period_um, end]))
+    scale = 0.5 * (abs(m_last) + abs(m_prev))
+    if scale == 0.0:
+        return SteadyCheck(False, float(m_last), float(m_prev), nan, tol)
+    rel = abs(m_last - m_prev) / scale
+    return SteadyCheck(bool(rel <= tol), float(m_last), float(m_prev), float(rel), tol)
+
+
+def force_summary(history, period_um: float, transient_um: float) -> dict:
+    """`/summary` entries of the forces from a `/history` mapping (docs/results-format.md).
+
+    Uses `tool_displacement_m` (× 1e6 → µm) and every force series present among
+    `Fc_N_per_mm`, `Ft_N_per_mm`, `Fc_N`, `Ft_N`; returns {Fc_mean_N_per_mm, Fc_std_N_per_mm,
+    Fc_sem_N_per_mm, ..., steady_window_um: [start, end], steady_n_blocks, steady_forces,
+    steady_rel_diff} — `steady_forces` is the Fc test of DESIGN.md (the recovery test is
+    `surface.recovery_converged`; a run is steady when both hold).
+    """
+    x_um = np.asarray(history["tool_displacement_m"], dtype=np.float64) * 1e6
+    out: dict = {}
+    stats = None
+    for comp in ("Fc", "Ft"):
+        for unit in ("_N_per_mm", "_N"):
+            key = comp + unit
+            if key not in history:
+                continue
+            s = steady_stats(x_um, history[key], period_um, transient_um)
+            out[f"{comp}_mean{unit}"] = s.mean
+            out[f"{comp}_std{unit}"] = s.std
+            out[f"{comp}_sem{unit}"] = s.sem
+            stats = s
+    if stats is None:
+        raise KeyError("history has no force series (Fc_N_per_mm / Fc_N)")
+    out["steady_window_um"] = [stats.window_start_um, stats.window_end_um]
+    out["steady_n_blocks"] = stats.n_blocks
+    fc_key = "Fc_N_per_mm" if "Fc_N_per_mm" in history else "Fc_N"
+    chk = steadiness(x_um, history[fc_key], period_um, transient_um)
+    out["steady_forces"] = chk.steady
+    out["steady_rel_diff"] = chk.rel_diff
+    return out

@@ -1,0 +1,400 @@
+"""Machined surface behind the tool: bouncing back, actual depth of cut, recovery, damage depth.
+
+DESIGN.md "Bouncing back" and "Where SPH material ends"; equations in docs/analysis.md.
+Pure functions of numpy arrays; every length in µm in the scene frame (y = 0 at the top
+surface, +y out of it; frames store metres: multiply `position_m` by 1e6).
+
+- **Material still connected to the bulk**: the component(s) of a connectivity graph that
+  contain an anchor node (the fixed bottom layer). SPH: particles closer than `link_um`
+  (default 1.5 spacings: the diagonal neighbour of a square lattice is at √2 = 1.41 s, so
+  an intact lattice, even stretched by 6 %, stays one component, while a crack or a chip
+  lifted by half a spacing breaks the link); FEM: nodes sharing a live element (continuum
+  and intact cohesive elements, so that the duplicated interface nodes stay connected
+  until the interface fails).
+- **y_surface(x)** per x-bin = top of that material in the bin, plus the per-node offset
+  (SPH: half the spacing, the particle's extent above its centre; FEM: 0). With `max_gap_um`
+  the top is that of the column walked up from the bin's lowest node until the first
+  vertical gap > max_gap_um, so a chip curled back over the surface (still attached far
+  ahead) is not taken for the surface.
+- **Window**: `window_um` (10 µm) long, ending `flank_contact_length_um(bb, γ)` behind the
+  edge (the recovered surface touches the flank over that length), re-placed with the
+  measured bb when it exceeds the expected one.
+- bouncing back = mean y_surface − y_tool,min; actual depth of cut = top − mean y_surface.
+- recovery converged when the window's mean y_surface varied by < 0.2 µm (max − min) over
+  the last 10 µm of travel.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from cfrpcut.scene.rules import MEASURING_WINDOW_UM, flank_contact_length_um
+
+LINK_FACTOR = 1.5  # SPH link distance in spacings (see module docstring)
+BIN_FACTOR = 2.0  # SPH x-bin width in spacings: ~2 particles per spacing of height per bin
+RECOVERY_TRAVEL_UM = 10.0  # DESIGN.md: change over the last 10 µm of travel ...
+RECOVERY_TOL_UM = 0.2  # ... below 0.2 µm
+
+
+# --- connectivity -----------------------------------------------------------------------
+@njit(cache=True)
+def _find(parent, i):
+    root = i
+    while parent[root] != root:
+        root = parent[root]
+    while parent[i] != root:  # path compression
+        nxt = parent[i]
+        parent[i] = root
+        i = nxt
+    return root
+
+
+@njit(cache=True)
+def _union(parent, rank, i, j):
+    a = _find(parent, i)
+    b = _find(parent, j)
+    if a == b:
+        return
+    if rank[a] < rank[b]:
+        a, b = b, a
+    parent[b] = a
+    if rank[a] == rank[b]:
+        rank[a] += 1
+
+
+@njit(cache=True)
+def _compact(parent, use):
+    """Labels 0..k-1 in order of first appearance; -1 where not used."""
+    n = parent.shape[0]
+    lab = np.full(n, -1, np.int64)
+    root_lab = np.full(n, -1, np.int64)
+    k = 0
+    for i in range(n):
+        if not use[i]:
+            continue
+        r = _find(parent, i)
+        if root_lab[r] < 0:
+            root_lab[r] = k
+            k += 1
+        lab[i] = root_lab[r]
+    return lab
+
+
+@njit(cache=True)
+def _label_by_distance(pos, use, link):
+    """Union-find over pairs closer than `link`, found through a sorted cell list (cell = link)."""
+    n, dim = pos.shape
+    parent = np.arange(n)
+    rank = np.zeros(n, np.int64)
+    idx = np.empty(n, np.int64)
+    m = 0
+    for i in range(n):
+        if use[i]:
+            idx[m] = i
+            m += 1
+    idx = idx[:m]
+    if m == 0:
+        return _compact(parent, use)
+    lo = np.empty(3)
+    span = np.ones(3, np.int64)
+    for d in range(3):
+        lo[d] = 0.0
+    for d in range(dim):
+        lo[d] = 1e300
+        hi = -1e300
+        for q in range(m):
+            v = pos[idx[q], d]
+            lo[d] = min(lo[d], v)
+            hi = max(hi, v)
+        span[d] = int((hi - lo[d]) / link) + 3
+    cell = np.zeros((m, 3), np.int64)
+    key = np.empty(m, np.int64)
+    for q in range(m):
+        for d in range(dim):
+            cell[q, d] = int((pos[idx[q], d] - lo[d]) / link) + 1
+        key[q] = (cell[q, 0] * span[1] + cell[q, 1]) * span[2] + cell[q, 2]
+    order = np.argsort(key, kind="mergesort")
+    skey = key[order]
+    link2 = link * link
+    oz = 1 if dim == 3 else 0
+    for q in range(m):
+        i = idx[q]
+        for dx in range(-1, 2):
+            for dy in range(-1, 2):
+                for dz in range(-oz, oz + 1):
+                    k = ((cell[q, 0] + dx) * span[1] + cell[q, 1] + dy) * span[2] + cell[q, 2] + dz
+                    s = np.searchsorted(skey, k)
+                    while s < m and skey[s] == k:
+                        qq = order[s]
+                        j = idx[qq]
+                        if j > i:
+                            r2 = 0.0
+                            for d in range(dim):
+                                t = pos[i, d] - pos[j, d]
+                                r2 += t * t
+                            if r2 <= link2:
+                                _union(parent, rank, i, j)
+                        s += 1
+    return _compact(parent, use)
+
+
+@njit(cache=True)
+def _label_by_elements(n_nodes, elements, alive):
+    parent = np.arange(n_nodes)
+    rank = np.zeros(n_nodes, np.int64)
+    use = np.zeros(n_nodes, np.bool_)
+    for e in range(elements.shape[0]):
+        if not alive[e]:
+            continue
+        first = -1
+        for a in range(elements.shape[1]):
+            v = elements[e, a]
+            if v < 0:
+                continue
+            use[v] = True
+            if first < 0:
+                first = v
+            else:
+                _union(parent, rank, first, v)
+    return _compact(parent, use)
+
+
+def link_components(pos_um, link_um: float, mask=None) -> np.ndarray:
+    """Connected components of particles (n, 2|3) µm linked when closer than link_um.
+
+    Returns labels (n,) int64 numbered 0..k-1; -1 for particles outside `mask`.
+    """
+    pos = np.ascontiguousarray(pos_um, dtype=np.float64)
+    if pos.ndim != 2 or pos.shape[1] not in (2, 3):
+        raise ValueError(f"positions must be (n, 2) or (n, 3), got {pos.shape}")
+    if not link_um > 0.0:
+        raise ValueError(f"link_um = {link_um}: must be > 0")
+    use = np.ones(pos.shape[0], np.bool_) if mask is None else np.asarray(mask, np.bool_)
+    if not np.all(np.isfinite(pos[use])):
+        raise ValueError("positions must be finite (a NaN frame cannot be analysed)")
+    return _label_by_distance(pos, use, float(link_um))
+
+
+def element_components(n_nodes: int, elements, alive=None) -> np.ndarray:
+    """Connected components of FE nodes sharing a live element.
+
+    elements: (ne, k) int node indices (-1 pads mixed arities; include intact cohesive
+    elements so that interfaces stay connected); alive: (ne,) bool. Labels 0..k-1, -1 for
+    nodes in no live element (eroded material, removed from the model).
+    """
+    el = np.ascontiguousarray(elements, dtype=np.int64)
+    if el.ndim != 2:
+        raise ValueError(f"elements must be (ne, k), got {el.shape}")
+    if el.size and el.max() >= n_nodes:
+        raise ValueError("element node index out of range")
+    al = np.ones(el.shape[0], np.bool_) if alive is None else np.asarray(alive, np.bool_)
+    return _label_by_elements(int(n_nodes), el, al)
+
+
+def connected_to(labels, anchor) -> np.ndarray:
+    """Mask of the nodes in the same component as any anchor node (anchor: bool mask or indices)."""
+    labels = np.asarray(labels)
+    a = np.asarray(anchor)
+    anchor_labels = labels[a] if a.dtype != bool else labels[a.astype(bool)]
+    anchor_labels = np.unique(anchor_labels[anchor_labels >= 0])
+    return np.isin(labels, anchor_labels) & (labels >= 0)
+
+
+def bottom_anchor(pos_um, thickness_um: float) -> np.ndarray:
+    """Mask of the nodes within thickness_um of the lowest one (the fixed bottom layer)."""
+    y = np.asarray(pos_um)[:, 1]
+    return y <= y.min() + thickness_um
+
+
+# --- surface ----------------------------------------------------------------------------
+def measuring_window_um(tool_x_um: float, flank_contact_um: float,
+                        window_um: float = MEASURING_WINDOW_UM) -> tuple[float, float]:
+    """(x_lo, x_hi) of the window: `window_um` long, ending `flank_contact_um` behind the edge."""
+    x_hi = float(tool_x_um) - float(flank_contact_um)
+    return x_hi - float(window_um), x_hi
+
+
+def lowest_run_mask(pos_um, nodes, x_lo_um: float, x_hi_um: float, bin_um: float,
+                    max_gap_um: float | None) -> np.ndarray:
+    """Mask of `nodes` in [x_lo, x_hi) that belong to the lowest contiguous run of their x-bin:
+    walking up from the bin's lowest node, every node up to the first vertical gap larger
+    than max_gap_um (all of the bin's nodes when max_gap_um is None). µm."""
+    pos = np.asarray(pos_um, dtype=np.float64)
+    sel = np.nonzero(np.asarray(nodes, bool) & (pos[:, 0] >= x_lo_um) & (pos[:, 0] < x_hi_um))[0]
+    out = np.zeros(pos.shape[0], bool)
+    if sel.size == 0:
+        return out
+    if max_gap_um is None:
+        out[sel] = True
+        return out
+    b = np.floor((pos[sel, 0] - x_lo_um) / bin_um).astype(np.int64)
+    y = pos[sel, 1]
+    order = np.lexsort((y, b))
+    bs, ys = b[order], y[order]
+    same = np.zeros(sel.size, bool)
+    same[1:] = bs[1:] == bs[:-1]
+    gap = np.zeros(sel.size, np.int64)
+    gap[1:] = (np.diff(ys) > max_gap_um) & same[1:]
+    cg = np.cumsum(gap)
+    first = np.zeros(sel.size, np.int64)  # index of the first node of each node's bin
+    starts = np.nonzero(~same)[0]
+    first[starts] = starts
+    first = np.maximum.accumulate(first)
+    out[sel[order[cg == cg[first]]]] = True
+    return out
+
+
+def surface_profile(pos_um, bulk, x_lo_um: float, x_hi_um: float, bin_um: float,
+                    offset_um: float, max_gap_um: float | None = None):
+    """y_surface per x-bin in [x_lo, x_hi] (µm): top of the `bulk` nodes + offset.
+
+    Returns (bin centres (nb,), y_surface (nb,)), NaN in empty bins. With max_gap_um the
+    top is that of the column walked up from the bin's lowest node to the first vertical
+    gap larger than max_gap_um (`lowest_run_mask`).
+    """
+    pos = np.asarray(pos_um, dtype=np.float64)
+    nb = max(1, int(round((x_hi_um - x_lo_um) / bin_um)))
+    width = (x_hi_um - x_lo_um) / nb
+    centres = x_lo_um + width * (np.arange(nb) + 0.5)
+    member = lowest_run_mask(pos, bulk, x_lo_um, x_hi_um, width, max_gap_um)
+    ys = np.full(nb, -np.inf)
+    b = np.clip(np.floor((pos[member, 0] - x_lo_um) / width).astype(np.int64), 0, nb - 1)
+    np.maximum.at(ys, b, pos[member, 1])
+    ys[~np.isfinite(ys)] = np.nan
+    return centres, ys + offset_um
+
+
+@dataclass(frozen=True)
+class SurfaceMeasure:
+    """One frame's measurement (µm). valid is False when the window holds no bulk material
+    or reaches before `x_min_um` (not yet machined)."""
+
+    mean_surface_um: float
+    bouncing_back_um: float
+    actual_depth_of_cut_um: float
+    window_um: tuple[float, float]
+    n_bins: int
+    valid: bool
+
+
+def measure_surface(pos_um, bulk, *, tool_x_um: float, tool_y_um: float, top_um: float,
+                    clearance_deg: float, expected_bouncing_back_um: float, bin_um: float,
+                    offset_um: float, max_gap_um: float | None = None,
+                    window_um: float = MEASURING_WINDOW_UM, x_min_um: float | None = None) -> SurfaceMeasure:
+    """Bouncing back and actual depth of cut from nodes already classified as bulk.
+
+    tool_x_um, tool_y_um: the tool's lowest point (reference point of the tool profile);
+    top_um: the workpiece's original top surface; the window ends
+    flank_contact_length_um(max(expected, measured bb), γ) behind the edge (at most three
+    re-placements; the expected value is the edge radius by default in the callers).
+    """
+    bb_used = max(float(expected_bouncing_back_um), 0.0)
+    m = None
+    for _ in range(3):
+        win = measuring_window_um(tool_x_um, flank_contact_length_um(bb_used, clearance_deg), window_um)
+        _, ys = surface_profile(pos_um, bulk, win[0], win[1], bin_um, offset_um, max_gap_um)
+        ok = np.isfinite(ys)
+        valid = bool(ok.any()) and (x_min_um is None or win[0] >= x_min_um)
+        mean = float(np.mean(ys[ok])) if ok.any() else float("nan")
+        m = SurfaceMeasure(mean, mean - tool_y_um, top_um - mean, win, int(ok.sum()), valid)
+        if not (m.bouncing_back_um > bb_used + 1e-9):
+            break
+        bb_used = m.bouncing_back_um
+    return m
+
+
+def measure_sph(pos_um, spacing_um: float, anchor, *, tool_x_um: float, tool_y_um: float,
+                top_um: float, clearance_deg: float, expected_bouncing_back_um: float,
+                alive=None, link_factor: float = LINK_FACTOR, bin_factor: float = BIN_FACTOR,
+                window_um: float = MEASURING_WINDOW_UM, x_min_um: float | None = None) -> SurfaceMeasure:
+    """SPH frame: connectivity by distance (link_factor × spacing), offset ½ spacing."""
+    link = link_factor * spacing_um
+    labels = link_components(pos_um, link, alive)
+    bulk = connected_to(labels, anchor)
+    return measure_surface(pos_um, bulk, tool_x_um=tool_x_um, tool_y_um=tool_y_um, top_um=top_um,
+                           clearance_deg=clearance_deg, expected_bouncing_back_um=expected_bouncing_back_um,
+                           bin_um=bin_factor * spacing_um, offset_um=0.5 * spacing_um, max_gap_um=link,
+                           window_um=window_um, x_min_um=x_min_um)
+
+
+def measure_fem(pos_um, elements, alive_elements, anchor, *, element_size_um: float, tool_x_um: float,
+                tool_y_um: float, top_um: float, clearance_deg: float, expected_bouncing_back_um: float,
+                window_um: float = MEASURING_WINDOW_UM, x_min_um: float | None = None) -> SurfaceMeasure:
+    """FEM frame: connectivity by shared nodes of live elements, offset 0, bins of one element
+    size, column gap 1.5 element sizes (a node column of an intact mesh has gaps of one)."""
+    labels = element_components(np.asarray(pos_um).shape[0], elements, alive_elements)
+    bulk = connected_to(labels, anchor)
+    return measure_surface(pos_um, bulk, tool_x_um=tool_x_um, tool_y_um=tool_y_um, top_um=top_um,
+                           clearance_deg=clearance_deg, expected_bouncing_back_um=expected_bouncing_back_um,
+                           bin_um=element_size_um, offset_um=0.0, max_gap_um=LINK_FACTOR * element_size_um,
+                           window_um=window_um, x_min_um=x_min_um)
+
+
+def recovery_converged(tool_travel_um, mean_surface_um, travel_um: float = RECOVERY_TRAVEL_UM,
+                       tol_um: float = RECOVERY_TOL_UM) -> bool:
+    """DESIGN.md: the window's mean y_surface changed by < tol (0.2 µm) over the last 10 µm.
+
+    tool_travel_um, mean_surface_um: one value per frame in the order of the run (NaN for
+    frames without a valid measurement). False unless the valid frames span the whole
+    `travel_um` (a first valid frame at or before last − travel) and max − min over the
+    frames within the last `travel_um` is below `tol_um`.
+    """
+    t = np.asarray(tool_travel_um, dtype=np.float64)
+    s = np.asarray(mean_surface_um, dtype=np.float64)
+    ok = np.isfinite(s) & np.isfinite(t)
+    if ok.sum() < 2:
+        return False
+    t, s = t[ok], s[ok]
+    last = t[-1]
+    if t[0] > last - travel_um + 1e-9:
+        return False
+    # the frame at or just before last − travel opens the interval (the change is over the
+    # whole 10 µm, not over whatever frames happen to fall inside it)
+    k0 = int(np.searchsorted(t, last - travel_um + 1e-9, side="right")) - 1
+    seg = s[max(k0, 0):]
+    return bool(seg.max() - seg.min() < tol_um)
+
+
+def damage_depth_um(pos_um, damaged, bulk, cutting_plane_y_um: float, offset_um: float) -> float:
+    """Deepest damaged bulk material below the cutting plane (µm, ≥ 0): y_cut − min(y − offset)."""
+    pos = np.asarray(pos_um, dtype=np.float64)
+    sel = np.asarray(damaged, bool) & np.asarray(bulk, bool)
+    if not sel.any():
+        return 0.0
+    return max(0.0, float(cutting_plane_y_um - (pos[sel, 1].min() - offset_um)))
+
+
+# --- adapters for result frames (docs/results-format.md) --------------------------------
+def tool_x_of_frame_um(frame, scene) -> float:
+    """The tool's lowest point x (µm) in a frame: its `tool_x_m` attribute, else
+    `tool_start_um[0]` + its `tool_displacement_m`."""
+    if "tool_x_m" in frame:
+        return float(frame["tool_x_m"]) * 1e6
+    if "tool_displacement_m" in frame:
+        return float(np.asarray(scene["tool_start_um"])[0]) + float(frame["tool_displacement_m"]) * 1e6
+    raise KeyError("frame has neither a tool_x_m nor a tool_displacement_m attribute")
+
+
+def measure_sph_frame(frame, scene, scene_attrs, select=None) -> SurfaceMeasure:
+    """`measure_sph` on one result frame (read_result(...).frames[i], .scene, .scene_attrs).
+
+    Spacing `resolution_um`; the tool's lowest point at tool_x_of_frame_um and the height of
+    `tool_start_um` (the tool travels along x); top y = 0; expected bouncing back = the edge
+    radius; the window must lie after the transient (x ≥ tool_contact_x_um + depth_um);
+    anchor = the particles within one spacing of the lowest. `select`: a mask of the nodes
+    to analyse (e.g. the SPH particles when FE nodes share the frame).
+    """
+    pos = np.asarray(frame["position_m"], dtype=np.float64)[:, :2] * 1e6
+    alive = np.asarray(frame["alive"], bool) if "alive" in frame else np.ones(pos.shape[0], bool)
+    if select is not None:
+        alive = alive & np.asarray(select, bool)
+    s = float(scene_attrs["resolution_um"])
+    anchor = alive & (pos[:, 1] <= pos[alive, 1].min() + s)
+    return measure_sph(pos, s, anchor, tool_x_um=tool_x_of_frame_um(frame, scene),
+                       tool_y_um=float(np.asarray(scene["tool_start_um"])[1]), top_um=0.0,
+                       clearance_deg=float(scene_attrs["clearance_deg"]),
+                       expected_bouncing_back_um=float(scene_attrs["edge_radius_um"]), alive=alive,
+                       x_min_um=float(scene_attrs["tool_contact_x_um"]) + float(scene_attrs["depth_um"]))
