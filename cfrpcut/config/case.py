@@ -300,11 +300,11 @@ class Damage(Block):
 class Contact(Block):
     friction: float = Field(data.FRICTION, ge=0.0, le=2.0, description="Coulomb; Table 2")
     penalty_factor: float = Field(
-        0.1, gt=0.0, le=1.0,
-        description="normal penalty f = -factor · m · gap / dt² (mfree_iwf's α = 0.1): the "
-                    "fraction of the penetration removed in one step")
+        0.4, gt=0.0, le=1.0,
+        description="normal penalty f = -factor · m · gap / dt² (engine default, tested: "
+                    "penetration < 0.05 spacing at the fibre's Xc; ω·dt = √factor alone)")
     tangential_penalty_factor: float = Field(
-        0.1, gt=0.0, le=1.0,
+        0.4, gt=0.0, le=1.0,
         description="stick spring f_t = -factor · m · slip / dt², capped at friction · |f_n|")
 
 
