@@ -1,0 +1,382 @@
+"""SPH equations for solids in 2D plane strain (updated Lagrangian), as Numba passes.
+
+One step of the engine calls, in this order (docs/sph.md):
+  1. neighbour maintenance        (sph.neighbours.VerletList.update)
+  2. kinematics                   (sph.gradient.kinematics: L_i, ∇v_i)
+  3. deformation + density        (update_deformation: F ← ΔF F, ρ ← ρ / det ΔF)
+  4. material update              (shared materials kernels, from D = sym ∇v and the rotation)
+  5. right-hand side              (rhs: forces and power terms, this module)
+  6. integration                  (engine)
+
+Stress is Voigt (n, 6) in the project's order (xx, yy, zz, xy, yz, xz) = [11, 22, 33, 12, 23, 13]
+(materials/voigt.py), Pa, tension positive; only xx, yy, xy enter the in-plane momentum equation. Forces are per unit width (N/m) in 2D,
+masses per unit width (kg/m), volumes areas (m²).
+"""
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from cfrpcut.sph.kernels import kernel_w, kernel_wf
+
+FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}
+
+# Voigt positions of the in-plane components
+SXX = 0
+SYY = 1
+SZZ = 2
+SXY = 3
+
+#: artificial-viscosity modes
+AV_APPROACHING = 0  # Monaghan: pairs with v_ij·x_ij < 0
+AV_COMPRESSION = 1  # … and only where the pair is in volumetric compression (div v_i + div v_j < 0)
+
+#: tensile-instability control
+TENSILE_OFF = 0
+TENSILE_ARTIFICIAL_STRESS = 1  # Monaghan (2000), Gray, Monaghan & Swift (2001)
+TENSILE_HOURGLASS = 2  # Ganzenmüller (2015) pair-error force, on reference neighbours (default)
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH)
+def _artificial_stress(sxx, syy, sxy, eps):
+    """Monaghan's R = −ε Σ_k max(σ_k, 0) e_k ⊗ e_k in the principal frame of the in-plane stress."""
+    c = 0.5 * (sxx + syy)
+    d = 0.5 * (sxx - syy)
+    rad = math.sqrt(d * d + sxy * sxy)
+    s1 = c + rad
+    s2 = c - rad
+    r1 = -eps * s1 if s1 > 0.0 else 0.0
+    r2 = -eps * s2 if s2 > 0.0 else 0.0
+    if rad > 0.0:
+        # projector on the first principal direction: (σ − s2 I)/(s1 − s2)
+        pxx = (sxx - s2) / (2.0 * rad)
+        pxy = sxy / (2.0 * rad)
+        pyy = (syy - s2) / (2.0 * rad)
+    else:
+        pxx = 1.0
+        pxy = 0.0
+        pyy = 0.0
+    return r2 + (r1 - r2) * pxx, (r1 - r2) * pxy, r2 + (r1 - r2) * pyy
+
+
+@njit(cache=True, parallel=True, fastmath=FASTMATH)
+def rhs(x, v, m, rho, stress, lc, gradv, c, start, nbr, h, kind,
+        alpha, beta, eta, av_mode, tc_mode, tc_coef, ts_n, w_dp, x_ref, F, e_hg,
+        force, fterm, p_stress, p_visc, p_ts):
+    """The SPH right-hand side: pair forces and their power, gathered per particle.
+
+    Inputs: x, v (n, 2) m, m/s; m (n,) kg/m; rho (n,) kg/m³; stress (n, 6) Pa (Voigt
+    xx, yy, zz, xy, yz, xz); lc (n, 2, 2) correction matrices and gradv (n, 2, 2) from
+    `gradient.kinematics`; c (n,) sound speed (m/s) of each particle's material; (start, nbr)
+    CSR neighbour lists; h (m); kind kernel id. Artificial viscosity: alpha, beta, eta,
+    av_mode (AV_APPROACHING or AV_COMPRESSION); alpha = beta = 0 switches it off.
+    Tensile-instability / hourglass control, tc_mode:
+      TENSILE_OFF;
+      TENSILE_ARTIFICIAL_STRESS: tc_coef = ε (0.3), ts_n integer exponent (4), w_dp = W(Δp, h)
+        with Δp the initial spacing;
+      TENSILE_HOURGLASS: tc_coef = α_hg, x_ref (n, 2) reference positions, F (n, 2, 2)
+        deformation gradients from them, e_hg (n,) the modulus of each particle (Pa; the
+        caller scales it down for damage/plasticity). Arrays unused by a mode may be dummies.
+
+    Outputs: force (n, 2) N/m, *added to* (the engine zeroes f at the start of a step and every
+    contributor adds); fterm (n, 6) the three parts of it (overwritten): stress (0, 1),
+    viscosity (2, 3), artificial stress (4, 5), from which the engine integrates the work of each
+    term with the trapezoid rule over the step (`term_work_rates`, docs/sph.md "Energies");
+    power per particle (overwritten), W/m, each the half-sum over
+    its pairs of −f_ij·(v_i − v_j), so that their totals are exact:
+      p_stress: stress power of the stress forces, Σ_i p_stress_i = Σ_i V_i σ_i : (∇v)_i
+                (when gradv came from the same x, v, V);
+      p_visc:   dissipation of the artificial viscosity (≥ 0 per pair);
+      p_ts:     power absorbed by the tensile / hourglass control.
+
+    Pair force on i from j (∇W_ij = F(r)(x_i − x_j), V = m/ρ):
+      f_ij = V_i V_j (σ_i L_i + σ_j L_j) ∇W_ij                           stress divergence
+           − m_i m_j Π_ij ∇W_ij                                          Monaghan viscosity
+           + V_i V_j (W_ij / W(Δp))^n (R_i + R_j) ∇W_ij                   artificial stress
+        or + α_hg Ē V_i V_j W_ij (ε_ij·x_ij) x_ij / r⁴                      hourglass control
+    each term antisymmetric (f_ji = −f_ij): linear momentum is conserved to round-off.
+    """
+    n = x.shape[0]
+    r2max = 4.0 * h * h
+    eta2h2 = eta * eta * h * h
+    use_ts = tc_mode == TENSILE_ARTIFICIAL_STRESS and tc_coef > 0.0
+    use_hg = tc_mode == TENSILE_HOURGLASS and tc_coef > 0.0
+    use_av = alpha > 0.0 or beta > 0.0
+    inv_wdp = 1.0 / w_dp if w_dp > 0.0 else 0.0
+    # per-particle pre-pass (no scatter): P_i = V_i σ_i L_i (2×2, not symmetric) and
+    # Q_i = V_i R_i (artificial stress), so that the pair terms read V_j (P_i + …) — fewer
+    # operations per pair than forming σ L ∇W twice
+    pm = np.empty((n, 4))
+    qm = np.zeros((n, 3))
+    vol = np.empty(n)
+    for i in prange(n):
+        vi = m[i] / rho[i]
+        vol[i] = vi
+        sxx = stress[i, SXX]
+        syy = stress[i, SYY]
+        sxy = stress[i, SXY]
+        pm[i, 0] = vi * (sxx * lc[i, 0, 0] + sxy * lc[i, 1, 0])
+        pm[i, 1] = vi * (sxx * lc[i, 0, 1] + sxy * lc[i, 1, 1])
+        pm[i, 2] = vi * (sxy * lc[i, 0, 0] + syy * lc[i, 1, 0])
+        pm[i, 3] = vi * (sxy * lc[i, 0, 1] + syy * lc[i, 1, 1])
+        if use_ts:
+            rxx, rxy, ryy = _artificial_stress(sxx, syy, sxy, tc_coef)
+            qm[i, 0] = vi * rxx
+            qm[i, 1] = vi * rxy
+            qm[i, 2] = vi * ryy
+    for i in prange(n):
+        xi = x[i, 0]
+        yi = x[i, 1]
+        vxi = v[i, 0]
+        vyi = v[i, 1]
+        vi = vol[i]
+        mi = m[i]
+        ci = c[i]
+        rhoi = rho[i]
+        p0 = pm[i, 0]
+        p1 = pm[i, 1]
+        p2 = pm[i, 2]
+        p3 = pm[i, 3]
+        q0 = qm[i, 0]
+        q1 = qm[i, 1]
+        q2 = qm[i, 2]
+        div_i = gradv[i, 0, 0] + gradv[i, 1, 1]
+        if use_hg:
+            xr_i = x_ref[i, 0]
+            yr_i = x_ref[i, 1]
+            f00_i = F[i, 0, 0]
+            f01_i = F[i, 0, 1]
+            f10_i = F[i, 1, 0]
+            f11_i = F[i, 1, 1]
+            ehg_i = e_hg[i]
+        else:
+            xr_i = yr_i = f00_i = f01_i = f10_i = f11_i = ehg_i = 0.0
+        fx = 0.0
+        fy = 0.0
+        fvx_s = 0.0
+        fvy_s = 0.0
+        ftx_s = 0.0
+        fty_s = 0.0
+        ps = 0.0
+        pv = 0.0
+        pt = 0.0
+        for k in range(start[i], start[i + 1]):
+            j = nbr[k]
+            dx = xi - x[j, 0]
+            dy = yi - x[j, 1]
+            r2 = dx * dx + dy * dy
+            if r2 >= r2max:
+                continue
+            r = math.sqrt(r2)
+            w, fk = kernel_wf(kind, r, h)
+            gx = fk * dx
+            gy = fk * dy
+            vj = vol[j]
+            # V_i V_j (σ_i L_i + σ_j L_j) ∇W_ij = (V_j P_i + V_i P_j) ∇W_ij
+            axx = vj * p0 + vi * pm[j, 0]
+            axy = vj * p1 + vi * pm[j, 1]
+            ayx = vj * p2 + vi * pm[j, 2]
+            ayy = vj * p3 + vi * pm[j, 3]
+            fsx = axx * gx + axy * gy
+            fsy = ayx * gx + ayy * gy
+            dvx = vxi - v[j, 0]
+            dvy = vyi - v[j, 1]
+            fx += fsx
+            fy += fsy
+            ps -= 0.5 * (fsx * dvx + fsy * dvy)
+            if use_av:
+                vr = dvx * dx + dvy * dy
+                if vr < 0.0 and (av_mode == AV_APPROACHING
+                                 or div_i + gradv[j, 0, 0] + gradv[j, 1, 1] < 0.0):
+                    mu = h * vr / (r2 + eta2h2)
+                    pi_ij = (-alpha * 0.5 * (ci + c[j]) * mu + beta * mu * mu) / (0.5 * (rhoi + rho[j]))
+                    q = -mi * m[j] * pi_ij
+                    fvx = q * gx
+                    fvy = q * gy
+                    fvx_s += fvx
+                    fvy_s += fvy
+                    pv -= 0.5 * (fvx * dvx + fvy * dvy)
+            if use_ts:
+                fr = w * inv_wdp
+                fn = fr
+                for _ in range(ts_n - 1):
+                    fn *= fr
+                # V_i V_j f^n (R_i + R_j) ∇W_ij = f^n (V_j Q_i + V_i Q_j) ∇W_ij
+                rxx = fn * (vj * q0 + vi * qm[j, 0])
+                rxy = fn * (vj * q1 + vi * qm[j, 1])
+                ryy = fn * (vj * q2 + vi * qm[j, 2])
+                ftx = rxx * gx + rxy * gy
+                fty = rxy * gx + ryy * gy
+                ftx_s += ftx
+                fty_s += fty
+                pt -= 0.5 * (ftx * dvx + fty * dvy)
+            if use_hg:
+                # pair error ε_ij = ½(F_i + F_j) X_ij − x_ij: zero for every homogeneous
+                # deformation (and to second order for smooth ones); only pairs that were
+                # neighbours in the reference configuration (|X_ij| < 2h) carry it
+                rx0 = xr_i - x_ref[j, 0]
+                ry0 = yr_i - x_ref[j, 1]
+                rr02 = rx0 * rx0 + ry0 * ry0
+                if rr02 < r2max:
+                    ex = 0.5 * ((f00_i + F[j, 0, 0]) * rx0 + (f01_i + F[j, 0, 1]) * ry0) - dx
+                    ey = 0.5 * ((f10_i + F[j, 1, 0]) * rx0 + (f11_i + F[j, 1, 1]) * ry0) - dy
+                    # central force along x̂_ij ∝ ε_ij·x̂_ij: restoring, antisymmetric, no torque;
+                    # weighted by the current W_ij / r² (UL; W(|X_ij|)/|X_ij|² in Ganzenmüller's
+                    # TL form), which reuses the kernel value of this pair
+                    r4 = r2 * r2
+                    q = tc_coef * 0.5 * (ehg_i + e_hg[j]) * vi * vj * w * (ex * dx + ey * dy) / r4
+                    ftx = q * dx
+                    fty = q * dy
+                    ftx_s += ftx
+                    fty_s += fty
+                    pt -= 0.5 * (ftx * dvx + fty * dvy)
+        force[i, 0] += fx + fvx_s + ftx_s
+        force[i, 1] += fy + fvy_s + fty_s
+        fterm[i, 0] = fx
+        fterm[i, 1] = fy
+        fterm[i, 2] = fvx_s
+        fterm[i, 3] = fvy_s
+        fterm[i, 4] = ftx_s
+        fterm[i, 5] = fty_s
+        p_stress[i] = ps
+        p_visc[i] = pv
+        p_ts[i] = pt
+
+
+@njit(cache=True, parallel=True, fastmath=FASTMATH)
+def update_deformation(F, rho, gradv, dt):
+    """F ← ΔF F and ρ ← ρ / det ΔF with the Hughes–Winget increment, in place.
+
+    ΔF = (I − ½dt ∇v)⁻¹ (I + ½dt ∇v): second order, and exactly a rotation for a pure spin
+    (Cayley transform), so a rigid rotation leaves U = I. Plane strain: F_zz = 1. The density
+    is the continuity equation ρ̇ = −ρ tr ∇v integrated with the same increment, so
+    ρ det F stays equal to its initial value to round-off.
+    """
+    n = F.shape[0]
+    for i in prange(n):
+        a00 = 0.5 * dt * gradv[i, 0, 0]
+        a01 = 0.5 * dt * gradv[i, 0, 1]
+        a10 = 0.5 * dt * gradv[i, 1, 0]
+        a11 = 0.5 * dt * gradv[i, 1, 1]
+        # (I − A)⁻¹
+        m00 = 1.0 - a00
+        m01 = -a01
+        m10 = -a10
+        m11 = 1.0 - a11
+        mdet = m00 * m11 - m01 * m10
+        i00 = m11 / mdet
+        i01 = -m01 / mdet
+        i10 = -m10 / mdet
+        i11 = m00 / mdet
+        p00 = 1.0 + a00
+        p01 = a01
+        p10 = a10
+        p11 = 1.0 + a11
+        d00 = i00 * p00 + i01 * p10
+        d01 = i00 * p01 + i01 * p11
+        d10 = i10 * p00 + i11 * p10
+        d11 = i10 * p01 + i11 * p11
+        f00 = F[i, 0, 0]
+        f01 = F[i, 0, 1]
+        f10 = F[i, 1, 0]
+        f11 = F[i, 1, 1]
+        F[i, 0, 0] = d00 * f00 + d01 * f10
+        F[i, 0, 1] = d00 * f01 + d01 * f11
+        F[i, 1, 0] = d10 * f00 + d11 * f10
+        F[i, 1, 1] = d10 * f01 + d11 * f11
+        rho[i] = rho[i] / (d00 * d11 - d01 * d10)
+
+
+@njit(cache=True, inline="always")
+def polar_rotation(f00, f01, f10, f11):
+    """Rotation R of the polar decomposition F = R U of a 2×2 F with det F > 0: (cos, sin).
+
+    In 2D, R is the rotation by φ = atan2(F10 − F01, F00 + F11) (closed form).
+    """
+    phi = math.atan2(f10 - f01, f00 + f11)
+    return math.cos(phi), math.sin(phi)
+
+
+@njit(cache=True, parallel=True, fastmath=FASTMATH)
+def strain_increment(gradv, dt, deps, dw):
+    """Strain increment dt·D (n, 6) Voigt with engineering shear (xx, yy, zz, 2xy, 2yz, 2xz)
+    and the spin increment dt·W_xy = ½dt(∂v_x/∂y − ∂v_y/∂x) (n,), for the material update."""
+    n = gradv.shape[0]
+    for i in prange(n):
+        deps[i, 0] = dt * gradv[i, 0, 0]
+        deps[i, 1] = dt * gradv[i, 1, 1]
+        deps[i, 2] = 0.0
+        deps[i, 3] = dt * (gradv[i, 0, 1] + gradv[i, 1, 0])
+        deps[i, 4] = 0.0
+        deps[i, 5] = 0.0
+        dw[i] = 0.5 * dt * (gradv[i, 0, 1] - gradv[i, 1, 0])
+
+
+@njit(cache=True)
+def term_work_rates(fterm, v, n_real, out):
+    """out[k] = Σ_{i < n_real} f_k,i · v_i for the three force parts of `rhs` (stress,
+    viscosity, artificial stress), W/m. Serial (thread-independent).
+
+    The work of part k over a velocity-Verlet step is dt/2 (rate(f_n, v_{n+½}) + rate(f_{n+1},
+    v_{n+½})); with it, KE_{n} − KE_0 equals the summed work up to the bounded O(dt²) term
+    dt²/8 Σ(|f|²/m) |₀ⁿ (no drift), so the energy balance closes step by step.
+    """
+    for k in range(3):
+        out[k] = 0.0
+    for i in range(n_real):
+        for k in range(3):
+            out[k] += fterm[i, 2 * k] * v[i, 0] + fterm[i, 2 * k + 1] * v[i, 1]
+
+
+@njit(cache=True)
+def total(p):
+    """Serial sum (fixed order: bit-identical for any thread count)."""
+    s = 0.0
+    for i in range(p.shape[0]):
+        s += p[i]
+    return s
+
+
+@njit(cache=True)
+def min_pair_distance(x, start, nbr):
+    """Smallest |x_i − x_j| over the neighbour lists (m); +inf when there are no pairs."""
+    best = np.inf
+    for i in range(x.shape[0]):
+        for k in range(start[i], start[i + 1]):
+            j = nbr[k]
+            dx = x[i, 0] - x[j, 0]
+            dy = x[i, 1] - x[j, 1]
+            d = math.sqrt(dx * dx + dy * dy)
+            if d < best:
+                best = d
+    return best
+
+
+@njit(cache=True, parallel=True, fastmath=FASTMATH)
+def hourglass_error(x, x_ref, F, start, nbr, h, kind, out):
+    """Per-particle hourglass diagnostic (dimensionless): the kernel-weighted relative pair error
+    Σ_j W(|X_ij|) |ε_ij| / Σ_j W(|X_ij|) |X_ij| over reference neighbours in the lists, with
+    ε_ij = ½(F_i + F_j) X_ij − x_ij (0 for a homogeneous deformation). As LAMMPS'
+    `compute smd/hourglass_error`; 0 where a particle has no reference neighbour."""
+    n = x.shape[0]
+    r2max = 4.0 * h * h
+    for i in prange(n):
+        num = 0.0
+        den = 0.0
+        for k in range(start[i], start[i + 1]):
+            j = nbr[k]
+            rx0 = x_ref[i, 0] - x_ref[j, 0]
+            ry0 = x_ref[i, 1] - x_ref[j, 1]
+            rr02 = rx0 * rx0 + ry0 * ry0
+            if rr02 >= r2max:
+                continue
+            rr0 = math.sqrt(rr02)
+            w0 = kernel_w(kind, rr0, h)
+            ex = 0.5 * ((F[i, 0, 0] + F[j, 0, 0]) * rx0 + (F[i, 0, 1] + F[j, 0, 1]) * ry0) \
+                - (x[i, 0] - x[j, 0])
+            ey = 0.5 * ((F[i, 1, 0] + F[j, 1, 0]) * rx0 + (F[i, 1, 1] + F[j, 1, 1]) * ry0) \
+                - (x[i, 1] - x[j, 1])
+            num += w0 * math.sqrt(ex * ex + ey * ey)
+            den += w0 * rr0
+        out[i] = num / den if den > 0.0 else 0.0
