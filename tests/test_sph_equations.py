@@ -3,7 +3,7 @@
 import numba
 import numpy as np
 import pytest
-from test_sph_support import RHO_MATRIX, Sim, lattice
+from sph_support import RHO_MATRIX, Sim, lattice
 
 from cfrpcut.sph import equations as eq
 from cfrpcut.sph.ghosts import Ghosts

@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from test_sph_support import lattice
+from sph_support import lattice
 
 from cfrpcut.sph.gradient import (LAMBDA_FLOOR, correction_matrices, corrected_gradient,
                                   kernel_sums, regularised_inverse)

@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from test_sph_support import lattice
+from sph_support import lattice
 
 from cfrpcut.sph.neighbours import VerletList, build_verlet, cell_sort
 

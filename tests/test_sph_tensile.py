@@ -9,7 +9,7 @@ reference configuration of the hourglass control is the perturbed one, unstretch
 import numba
 import numpy as np
 import pytest
-from test_sph_support import E_MATRIX, NU_MATRIX, RHO_MATRIX, Sim, lame, lattice
+from sph_support import E_MATRIX, NU_MATRIX, RHO_MATRIX, Sim, lame, lattice
 
 from cfrpcut.sph import equations as eq
 from cfrpcut.sph.equations import min_pair_distance

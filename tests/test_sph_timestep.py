@@ -2,7 +2,7 @@
 
 import numba
 import numpy as np
-from test_sph_support import Sim, lattice
+from sph_support import Sim, lattice
 
 from cfrpcut.sph import equations as eq
 from cfrpcut.sph.timestep import CFL, CFL_ACCEL, stable_dt
