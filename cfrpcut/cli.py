@@ -252,3 +252,9 @@ def _print_result(path: Path, res) -> None:
 
 if __name__ == "__main__":  # pragma: no cover
     app()
+
+
+# commands that live with their layer
+from cfrpcut.campaign.cli import campaign  # noqa: E402
+
+app.command("campaign")(campaign)

@@ -1,0 +1,3 @@
+# expect: must be a mapping
+- version: 1
+- name: list
