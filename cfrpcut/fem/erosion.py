@@ -1,0 +1,59 @@
+"""Element deletion (erosion) bookkeeping for the quad mesh, fixed-size arrays with a mask.
+
+The failure *criteria* live in the shared material kernels (matrix: von Mises reaches the
+ultimate stress, the ``failed`` state flag; fibre: max principal stress beyond Xt / Xc); this
+module acts on their flags:
+
+* ``erode`` sets alive[e] = 0 for every live element whose flag is set, at that step, and
+  returns the internal energy it held (stored elastic + hourglass energy, J/m) so the
+  engine can book it as eroded energy — the element's mass stays on its nodes (mass is
+  conserved), its stress and hourglass forces vanish (``quad.element_forces`` skips it).
+* ``live_nodes`` marks the nodes still attached to a live element (gather over the
+  node→element incidence, race-free); a node left without elements should leave contact and
+  output, and its kinetic energy is booked as eroded by ``eroded_kinetic_energy``.
+* Cohesive neighbours fail by connectivity: ``cohesive_mesh.fail_by_connectivity``.
+"""
+
+from __future__ import annotations
+
+from numba import njit, prange
+
+
+@njit(cache=True)
+def erode(failed, alive, energy_density, area, e_hg):
+    """Delete the live elements with failed[e] true; return (count, eroded energy J/m).
+
+    energy_density (m,) stored elastic energy per unit volume (J/m³) from the material
+    kernel; area (m,) current areas (m²); e_hg (m,) hourglass energy (J/m). Serial: the
+    sum is in element order, so it is the same for any thread count.
+    """
+    count = 0
+    energy = 0.0
+    for e in range(alive.shape[0]):
+        if alive[e] > 0.0 and failed[e]:
+            energy += energy_density[e] * area[e] + e_hg[e]
+            alive[e] = 0.0
+            count += 1
+    return count, energy
+
+
+@njit(cache=True, parallel=True)
+def live_nodes(ptr, elem, alive, out):
+    """out[i] = True when node i has at least one live element (gather per node)."""
+    for i in prange(out.shape[0]):
+        flag = False
+        for k in range(ptr[i], ptr[i + 1]):
+            if alive[elem[k]] > 0.0:
+                flag = True
+                break
+        out[i] = flag
+
+
+@njit(cache=True)
+def eroded_kinetic_energy(was_live, is_live, mass, v):
+    """Kinetic energy (J/m) of the nodes that lost their last element in this step (serial sum)."""
+    e = 0.0
+    for i in range(mass.shape[0]):
+        if was_live[i] and not is_live[i]:
+            e += 0.5 * mass[i] * (v[i, 0] * v[i, 0] + v[i, 1] * v[i, 1])
+    return e

@@ -1,0 +1,219 @@
+"""The EHM zone under the micro zone and the tie joining them (cfrpcut.fem.mesh, cfrpcut.fem.tie)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from numba import njit
+
+from cfrpcut.fem import mesh as fm, quad, quality, tie
+
+from test_fem_quad import LAM_M, MU_M, RHO_M, E_M, NU_M, elastic_stress
+
+
+@pytest.mark.parametrize("theta", [0, 45, 135, 10])
+def test_two_zone_mesh_grades_to_ten_microns_and_ties_every_bottom_node(theta):
+    micro = fm.micro_zone_mesh(theta, 60.0, 20.0, 1.0, 0.3)
+    tz = fm.two_zone_mesh(micro, 60.0)
+    m = tz.mesh
+    ehm = slice(tz.n_micro_elements, None)
+    assert np.all(m.phase[ehm] == fm.EHM)
+    assert np.all(quality.signed_areas(m.nodes_um, m.quads) > 0)
+    edges = quality.edge_lengths(m.nodes_um, m.quads[ehm])
+    assert edges.max() > 7.0 and edges.max() < 14.0          # coarsens toward ~10 µm
+    assert quality.element_angles_deg(m.nodes_um, m.quads[ehm]).min() >= 20.0
+    assert quality.aspect_ratio(m.nodes_um, m.quads[ehm]).max() <= 5.0
+    # every micro-zone bottom node is a slave, lying on its master edge
+    assert np.array_equal(np.sort(tz.tie.slaves), np.sort(micro.node_set("bottom")))
+    p = m.nodes_um[tz.tie.slaves]
+    q = (tz.tie.weights[:, :1] * m.nodes_um[tz.tie.masters[:, 0]]
+         + tz.tie.weights[:, 1:] * m.nodes_um[tz.tie.masters[:, 1]])
+    assert np.allclose(p, q, atol=1e-9)
+    assert np.all(tz.tie.masters >= tz.n_micro_nodes)
+
+
+@pytest.mark.parametrize("theta", [0, 10, 30, 45, 90, 135, 150, 170])
+def test_workpiece_is_a_rectangle_with_the_micro_zone_tied_inside(theta):
+    micro = fm.micro_zone_mesh(theta, 50.0, 16.0, 1.0, 0.3)
+    wp = fm.workpiece_mesh(micro, 30.0)
+    m = wp.mesh
+    x0, x1, yb, yt = m.info["box_um"]
+    area = quality.signed_areas(m.nodes_um, m.quads)
+    # the two zones tile the rectangle exactly (1e-9: summation roundoff), no inversion
+    assert area.min() > 0 and area.sum() == pytest.approx((x1 - x0) * (yt - yb), rel=1e-9)
+    assert quality.flat_top(m) and yt == 0.0
+    assert np.all(m.nodes_um[:, 0] >= x0) and np.all(m.nodes_um[:, 0] <= x1)
+    ehm = slice(wp.n_micro_elements, None)
+    assert quality.element_angles_deg(m.nodes_um, m.quads[ehm]).min() >= 20.0
+    assert quality.aspect_ratio(m.nodes_um, m.quads[ehm]).max() <= 5.0
+    t = wp.tie
+    p = m.nodes_um[t.slaves]
+    q = t.weights[:, :1] * m.nodes_um[t.masters[:, 0]] + t.weights[:, 1:] * m.nodes_um[t.masters[:, 1]]
+    assert np.allclose(p, q, atol=1e-9)
+    # nested: every master node sits on a slave node
+    mn = np.unique(t.masters)
+    d = np.min(np.linalg.norm(m.nodes_um[mn][:, None, :] - p[None, :, :], axis=2), axis=1)
+    assert d.max() < 1e-9
+    # slaves: the micro bottom, plus each inclined side
+    bottom = micro.node_set("bottom")
+    assert np.isin(bottom, t.slaves).all()
+    inclined = 30 <= theta <= 150 and theta != 90
+    assert (len(t.slaves) > len(bottom)) == inclined
+
+
+def test_tie_interpolates_affine_fields_and_conserves_force_and_mass():
+    micro = fm.micro_zone_mesh(45, 40.0, 10.0, 1.0, 0.3)
+    tz = fm.two_zone_mesh(micro, 30.0)
+    X = tz.mesh.nodes_um
+    t = tz.tie
+    A = np.array([[0.3, -0.2], [0.1, 0.05]])
+    field = X @ A.T + 0.7
+    vals = field.copy()
+    vals[t.slaves] = 0.0
+    tie.tie_interpolate(vals, t.slaves, t.masters, t.weights)
+    assert np.allclose(vals, field, rtol=0, atol=1e-12)
+    rng = np.random.default_rng(1)
+    f = rng.standard_normal(X.shape)
+    before = f.sum(axis=0)
+    tie.tie_gather(f, t.slaves, t.m_ptr, t.m_nodes, t.m_entry_slave, t.m_entry_weight)
+    assert np.allclose(f.sum(axis=0), before, rtol=1e-12)       # momentum conserved
+    assert np.all(f[t.slaves] == 0.0)
+
+
+@njit(cache=True)
+def _tied_block_run(X, quads, b0, gamma0, k_hg, c_hgv, alive, area0, ptr, inc_e, inc_c, mass, free,
+                    slaves, masters, weights, m_ptr, m_nodes, m_es, m_ew, top, bot, pin, u_top,
+                    T_ramp, dt, n_steps, k_ramp_end, lam, mu):
+    """Central differences: top pulled by u_top with a cos ramp over T_ramp, bottom on rollers,
+    one bottom node pinned in x; light damping after the ramp. Returns the final x, v and, at
+    the end of the (undamped) ramp: external work, kinetic, strain and hourglass energy."""
+    n, m = X.shape[0], quads.shape[0]
+    x = X.copy()
+    v = np.zeros_like(X)
+    F = np.empty((m, 2, 2))
+    s = np.empty((m, 6))
+    fe = np.empty((m, 4, 2))
+    e_hg = np.empty(m)
+    p_hgv = np.empty(m)
+    f = np.empty_like(X)
+    w_ext = 0.0
+    ke = se = ehg = 0.0
+    for k in range(n_steps):
+        tk = (k + 1) * dt
+        quad.deformation_gradient(x, quads, b0, F)
+        elastic_stress(F, lam, mu, s)
+        quad.element_forces(x, v, quads, s, gamma0, k_hg, c_hgv, alive, fe, e_hg, p_hgv)
+        quad.gather_nodal_forces(fe, ptr, inc_e, inc_c, f)
+        tie.tie_gather(f, slaves, m_ptr, m_nodes, m_es, m_ew)
+        for i in range(n):
+            if free[i]:
+                v[i, 0] -= dt * f[i, 0] / mass[i]
+                v[i, 1] -= dt * f[i, 1] / mass[i]
+        vy_top = 0.0
+        if tk < T_ramp:
+            vy_top = u_top * 0.5 * math.pi / T_ramp * math.sin(math.pi * tk / T_ramp)
+        r = 0.0
+        for i in top:
+            v[i, 1] = vy_top
+            r += f[i, 1]                  # the reaction: the internal force at the driven node
+        for i in bot:
+            v[i, 1] = 0.0
+        v[pin, 0] = 0.0
+        tie.tie_interpolate(v, slaves, masters, weights)
+        w_ext += r * dt * vy_top
+        for i in range(n):
+            x[i, 0] += dt * v[i, 0]
+            x[i, 1] += dt * v[i, 1]
+        tie.tie_interpolate(x, slaves, masters, weights)
+        if k == k_ramp_end:
+            # undamped so far: external work = kinetic + strain + hourglass energy (slaves are
+            # massless, their mass is on the masters, and the tie forces do no work)
+            quad.deformation_gradient(x, quads, b0, F)
+            elastic_stress(F, lam, mu, s)
+            quad.element_forces(x, v, quads, s, gamma0, k_hg, c_hgv, alive, fe, e_hg, p_hgv)
+            for e in range(m):
+                exx = F[e, 0, 0] - 1.0
+                eyy = F[e, 1, 1] - 1.0
+                gxy = F[e, 0, 1] + F[e, 1, 0]
+                se += 0.5 * (s[e, 0] * exx + s[e, 1] * eyy + s[e, 3] * gxy) * area0[e]
+                ehg += e_hg[e]
+            for i in range(n):
+                ke += 0.5 * mass[i] * (v[i, 0] ** 2 + v[i, 1] ** 2)
+        if tk > T_ramp:               # damp only after the ramp, to settle the static state
+            for i in range(n):
+                v[i, 0] *= 1.0 - 0.01
+                v[i, 1] *= 1.0 - 0.01
+    return x, v, w_ext, ke, se, ehg
+
+
+@pytest.mark.parametrize("kind", ["below-90", "workpiece-45"])
+def test_tied_block_carries_uniform_stress_and_the_tie_does_no_work(kind):
+    # one isotropic material (the matrix) in both zones: the exact solution of a block on
+    # rollers pulled at its top is affine, σ_yy = E/(1 − ν²) ε_yy, σ_xx = 0 (plane strain),
+    # and the tie reproduces affine fields exactly, so any error is the tie's (or the loop's).
+    # "workpiece-45": a parallelogram micro zone in a rectangle of EHM, tied on three sides.
+    if kind == "below-90":
+        micro = fm.micro_zone_mesh(90.0, 20.0, 10.0, 1.0, 0.3)
+        tz = fm.two_zone_mesh(micro, 20.0, top_size_um=2.0, max_size_um=4.0)
+    else:
+        micro = fm.micro_zone_mesh(45.0, 16.0, 8.0, 1.0, 0.3)
+        tz = fm.workpiece_mesh(micro, 12.0, top_size_um=2.0, max_size_um=4.0)
+    msh = tz.mesh
+    X = msh.nodes_m
+    n, m = len(X), msh.n_elements
+    model = quad.QuadModel(X, msh.quads, np.full(m, MU_M), kappa_stiffness=0.1)
+    mass = quad.lumped_mass(model.area0, np.full(m, RHO_M), model.quads, n)[:, None].copy()
+    t = tz.tie
+    tie.tie_gather(mass, t.slaves, t.m_ptr, t.m_nodes, t.m_entry_slave, t.m_entry_weight)
+    free = mass[:, 0] > 0
+    y = msh.nodes_um[:, 1]
+    top = np.abs(y - 0.0) < 1e-9
+    bot = np.abs(y - msh.info["y_bottom_um"]) < 1e-9
+    pin = np.flatnonzero(bot)[np.argmin(msh.nodes_um[bot, 0])]
+    H = -msh.info["y_bottom_um"] * 1e-6
+    eps = 1e-4
+    c = math.sqrt((LAM_M + 2 * MU_M) / RHO_M)
+    L = np.empty(m)
+    quad.characteristic_length(X, model.quads, L)
+    dt = 0.5 * L.min() / c
+    T_ramp = 10 * H / c                                   # 10 wave transits: quasi-static
+    n_steps = int(4 * T_ramp / dt)
+    k_ramp_end = int(T_ramp / dt)
+    top_i, bot_i = np.flatnonzero(top), np.flatnonzero(bot)
+    x, v, w_ext, ke, se, ehg = _tied_block_run(
+        X, model.quads, model.b0, model.gamma0, model.k_hg, model.c_hgv, model.alive, model.area0,
+        model.ptr, model.inc_elem, model.inc_corner, mass[:, 0].copy(), free,
+        t.slaves, t.masters, t.weights, t.m_ptr, t.m_nodes, t.m_entry_slave, t.m_entry_weight,
+        top_i, bot_i, pin, eps * H, T_ramp, dt, n_steps, k_ramp_end, LAM_M, MU_M)
+    balance = (w_ext, ke + se + ehg)
+    m = model.quads.shape[0]
+    F = np.empty((m, 2, 2))
+    s = np.empty((m, 6))
+    quad.deformation_gradient(x, model.quads, model.b0, F)
+    elastic_stress(F, LAM_M, MU_M, s)
+    syy_exact = E_M / (1 - NU_M**2) * eps
+    # 1 %: the static state is affine and exactly representable by the nested tie; what is left
+    # is the residual of the damped relaxation (measured ~1e-3 after 3 ramp times). A non-nested
+    # master face (slave forces transferred inconsistently) fails this by ~5 %.
+    assert np.max(np.abs(s[:, 1] / syy_exact - 1.0)) < 0.01
+    assert np.max(np.abs(s[:, 0])) < 0.01 * syy_exact
+    # the tie moves slaves exactly with the interpolated master motion, so it does no work:
+    # the virtual power Σ_s f_s·v_s − Σ_m (Σ w f_s)·v_m vanishes identically
+    rng = np.random.default_rng(3)
+    fs = rng.standard_normal(X.shape)
+    vv = rng.standard_normal(X.shape)
+    tie.tie_interpolate(vv, t.slaves, t.masters, t.weights)
+    p_slaves = float(np.sum(fs[t.slaves] * vv[t.slaves]))
+    g = fs.copy()
+    g[~np.isin(np.arange(n), t.slaves)] = 0.0
+    tie.tie_gather(g, t.slaves, t.m_ptr, t.m_nodes, t.m_entry_slave, t.m_entry_weight)
+    p_masters = float(np.sum(g * vv))
+    assert abs(p_slaves - p_masters) < 1e-12 * (abs(p_slaves) + 1.0)
+    w, e = balance
+    print("energy residual / external work:", abs(w - e) / w)
+    # the work sum (force at x_k times the step's displacement) and the half-step offset of v
+    # in the kinetic energy are first order in dt/T_ramp: a few times dt/T_ramp (~1e-3) bounds
+    # the residual; a tie that did work (e.g. a non-nested master face) shows up as a drift
+    assert w > 0 and abs(w - e) < 5.0 * dt / T_ramp * w
