@@ -1,8 +1,11 @@
-"""Run one validated case: build the scene and write the result file.
+"""Run one validated case: build the scene, run the method's solver, write the result file.
 
-Today no solver is wired in: `run_case` builds the scene (fibre layout, tool, zones) and writes
-an HDF5 file with `/config`, `/provenance` and `/scene`; `/summary` says that no solver ran.
-The SPH and FEM solvers plug in here when they land.
+Dispatch by `method.kind`:
+- sph (2D): the SPH solver (`cfrpcut.sph.method.run_sph`) writes /history, /frames,
+  /summary and notes in /provenance that the EHM zone is SPH particles with EHM properties;
+- fem: no solver is wired in yet; the file holds /config, /provenance and /scene and
+  /summary says that no solver ran.
+The environment variable CFRPCUT_SOLVER=none forces the scene-only path (fast CLI tests).
 """
 
 from __future__ import annotations
@@ -13,9 +16,13 @@ import shutil
 import time
 from pathlib import Path
 
+import numpy as np
+
 from cfrpcut.config import Case, case_to_yaml
 
-SOLVER_STATUS = "scene only: no solver is wired in yet (the SPH and FEM solvers come later)"
+SOLVER_STATUS = ("sph (2D): the SPH solver runs; fem: scene only, no solver is wired in yet "
+                 "(CFRPCUT_SOLVER=none: scene only for every method)")
+SCENE_ONLY_STATUS = "scene only: no solver is wired in yet for this method"
 
 
 class RunError(Exception):
@@ -84,8 +91,66 @@ def check_free_space(out_dir: Path, needed: int) -> None:
                        f"{needed / 1e6:.0f} MB (output.n_frames, output.history_interval_steps)")
 
 
+def _solver_for(case: Case) -> str:
+    if os.environ.get("CFRPCUT_SOLVER", "").lower() == "none":
+        return "none"
+    if case.method.kind == "sph" and case.dimension == 2:
+        return "sph"
+    return "none"
+
+
+def _progress_bar(case: Case, enabled: bool):
+    """A rich progress bar (steps, cut length done, ETA) as a context manager yielding the
+    callback progress(fraction, state); a no-op when disabled or not on a terminal."""
+    import contextlib
+    import sys
+
+    if not enabled or not sys.stderr.isatty():
+        return contextlib.nullcontext(None)
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+    total_um = case.cut.length_um + case.cut.start_gap_um
+
+    @contextlib.contextmanager
+    def bar():
+        from cfrpcut.engine.layout import S_TOOL_X, S_TOOL_X0
+        with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.fields[info]}"),
+                      TimeElapsedColumn(), TimeRemainingColumn(), transient=False) as p:
+            task = p.add_task(f"sph {case.name}", total=1.0, info="")
+
+            def cb(frac, state):
+                done_um = (float(state.sc[S_TOOL_X]) - float(state.sc[S_TOOL_X0])) * 1e6
+                p.update(task, completed=frac,
+                         info=f"step {state.step}  tool travel {done_um:.1f}/{total_um:.1f} µm")
+            yield cb
+    return bar()
+
+
+def _run_sph(case: Case, d: Path, scene, t0: float) -> Path:
+    from cfrpcut.results import hdf5, provenance
+    from cfrpcut.sph.method import PROVENANCE_EHM, run_sph
+
+    prov = provenance.collect(subcommand="run", case_name=case.name, solver="sph (2D)",
+                              ehm_zone=PROVENANCE_EHM,
+                              threads=int(os.environ.get("NUMBA_NUM_THREADS", "0") or 0))
+    path = result_path(case, d)
+    try:
+        with hdf5.ResultWriter(path, config_yaml=case_to_yaml(case), provenance=prov, scene=scene,
+                               frame_dtype=np.float32 if case.output.frames_float32 else None) as w:
+            with _progress_bar(case, case.runtime.progress) as cb:
+                summary = run_sph(case, w, progress=cb, scene=scene)
+    except hdf5.ResultFileError as e:
+        raise RunError(str(e)) from None
+    except OSError as e:
+        raise RunError(f"{path}: cannot write the result ({e.strerror or e})") from None
+    if "health_failure" in summary:
+        raise RunError(f"sph: {summary['health_failure']}; the result up to that step is in {path}")
+    return path
+
+
 def run_case(case: Case, out_dir: str | Path) -> Path:
-    """Build the scene of `case` and write `out_dir/<name>.h5`; return the file's path."""
+    """Build the scene of `case`, run its solver (SPH 2D; others: scene only) and write
+    `out_dir/<name>.h5`; return the file's path."""
     from cfrpcut.results import hdf5, provenance
     from cfrpcut.scene.zones import build_scene
 
@@ -96,8 +161,14 @@ def run_case(case: Case, out_dir: str | Path) -> Path:
     except ValueError as e:  # a geometric impossibility the schema did not catch; names fields
         raise RunError(f"scene: {e}") from None
     check_free_space(d, estimate_result_bytes(case, scene))
+    if _solver_for(case) == "sph":
+        from cfrpcut.engine.driver import HealthError
+        try:
+            return _run_sph(case, d, scene, t0)
+        except HealthError as e:
+            raise RunError(f"sph: {e.diagnosis}") from None
     summary = {
-        "solver": SOLVER_STATUS,
+        "solver": SCENE_ONLY_STATUS,
         "complete_physics": False,
         "method": case.method.kind,
         "tool_speed_m_per_s": case.tool_speed_m_per_s,
@@ -105,7 +176,7 @@ def run_case(case: Case, out_dir: str | Path) -> Path:
         "inertial_stress_ratio": case.inertial_stress_ratio,
         "steps": 0,
     }
-    prov = provenance.collect(subcommand="run", case_name=case.name, solver=SOLVER_STATUS,
+    prov = provenance.collect(subcommand="run", case_name=case.name, solver=SCENE_ONLY_STATUS,
                               wall_time_s=time.time() - t0, steps=0)
     try:
         return hdf5.write_result(result_path(case, d), config_yaml=case_to_yaml(case),

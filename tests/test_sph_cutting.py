@@ -1,0 +1,108 @@
+"""Short SPH cutting runs end to end (issue 5): the quickstart pipeline on a very small scene.
+
+A 1 µm-spacing workpiece of a few hundred particles (depth of cut 4 µm, 3 µm of cut), the
+shipped kernel, h and artificial viscosity, at θ = 0° and 90°. Checked: no NaN, penetration
+below half a spacing, Fc > 0 once the tool is in the material, the energy residual below 5 %
+of the tool's external work, and the same history on 1 and 2 threads.
+
+Each check runs with the tensile / hourglass control off and with the shipped
+`tensile_control: true` (pair-error control, α_hg = 1, reference updated at each list build;
+without that update the 0° cut blew up near step 3800).
+"""
+
+import numba
+import numpy as np
+import pytest
+
+from cfrpcut.config import validate_case
+from cfrpcut.engine import layout as L
+from cfrpcut.engine.driver import run
+from cfrpcut.sph import step as S
+from cfrpcut.sph.method import build_model
+
+SPACING_UM = 1.0
+
+def small_case(theta, tensile_control=False):
+    return validate_case({
+        "version": 1, "name": f"small{int(theta)}", "dimension": 2,
+        "cut": {"depth_um": 4.0, "length_um": 3.0, "start_gap_um": 0.2, "ramp_um": 0.5},
+        "workpiece": {"fibre_orientation_deg": theta, "micro_zone_depth_um": 8.0,
+                      "ehm_depth_um": 5.0, "ahead_um": 8.0},
+        "method": {"kind": "sph", "spacing_um": SPACING_UM, "tensile_control": tensile_control},
+        "output": {"history_interval_steps": 10, "n_frames": 0},
+    })
+
+def run_small(theta, threads=None, tensile_control=False):
+    model = build_model(small_case(theta, tensile_control))
+    st = model.state
+    old = numba.get_num_threads()
+    if threads is not None:
+        numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
+    try:
+        run(st, S.run_block, t_end=model.t_end)
+    finally:
+        numba.set_num_threads(old)
+    return model, st.history_dict()
+
+@pytest.fixture(scope="module", params=[(0.0, False), (90.0, False), (0.0, True), (90.0, True)],
+                ids=["0deg", "90deg", "0deg-tc", "90deg-tc"])
+def cut(request):
+    theta, tc = request.param
+    return theta, *run_small(theta, tensile_control=tc)
+
+def test_scene_is_small_and_runs_to_the_end(cut):
+    theta, model, h = cut
+    st = model.state
+    assert st.n_nodes < 1000
+    assert st.time >= model.t_end
+    # the tool travelled the scene's full path (start gap + cut length), overshooting by at
+    # most the last step's travel V·dt (the run stops at the first step with t ≥ t_end)
+    travel = st.sc[L.S_TOOL_X] - st.sc[L.S_TOOL_X0]
+    expected = model.scene.tool_travel_um * 1e-6
+    assert expected - 1e-12 <= travel <= expected + st.dt * st.par[L.P_SPEED] * 1.01
+
+def test_no_nan(cut):
+    _, model, h = cut
+    st = model.state
+    assert np.all(np.isfinite(st.x)) and np.all(np.isfinite(st.v))
+    assert np.all(np.isfinite(st.method["stress"]))
+    for k, a in h.items():
+        assert np.all(np.isfinite(a)), k
+
+def test_penetration_below_half_a_spacing(cut):
+    _, _, h = cut
+    # the penalty contact's static penetration is ~2 % of the spacing at 3 GPa (docs/engine.md);
+    # half a spacing is where a particle would pass between the tool and its neighbours
+    assert np.max(h["max_penetration_m"]) < 0.5 * SPACING_UM * 1e-6
+
+def test_cutting_force_positive_in_the_material(cut):
+    _, model, h = cut
+    # once the tool's reference point is a spacing past first contact, the workpiece pushes
+    # the tool back (−x): Fc = −F·x ≥ 0 at every history sample and > 0 at nearly all. A
+    # fibre breaking (brittle, instantaneous degradation) can relieve the contact for an
+    # instant — at 90° one sample in ~300 has no particle in contact — so "nearly all" is
+    # ≥ 95 % of the samples; a wrong sign or a tool passing through the material fails both
+    inside = h["tool_x_m"] > (model.scene.tool_contact_x_um + SPACING_UM) * 1e-6
+    assert inside.sum() > 10
+    fc = h["Fc_N"][inside]
+    assert np.all(fc >= 0.0)
+    assert np.mean(fc > 0.0) >= 0.95
+    print(f"Fc in the material: mean {fc.mean() * 1e-3:.3f} N/mm, min {fc.min() * 1e-3:.3f} N/mm")
+
+def test_energy_residual_below_5_percent_of_tool_work(cut):
+    _, _, h = cut
+    w = h["external_tool_J"][-1] - h["external_tool_J"][0]
+    assert w > 0.0
+    ratio = abs(h["residual_J"][-1]) / w
+    print(f"energy residual / tool work = {ratio:.2e}")
+    # velocity Verlet with the force parts' work integrated over the same step closes the
+    # balance to O(dt²) (equations.term_work_rates); 5 % is the issue's bound
+    assert ratio < 0.05
+
+@pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs 2 Numba threads")
+def test_bit_identical_on_one_and_two_threads():
+    _, h1 = run_small(0.0, threads=1, tensile_control=True)
+    _, h2 = run_small(0.0, threads=2, tensile_control=True)
+    for k in h1:
+        np.testing.assert_array_equal(h1[k], h2[k], err_msg=k)
+
