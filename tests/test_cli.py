@@ -17,7 +17,15 @@ from cfrpcut.config import Case, load_case_text
 ROOT = Path(__file__).resolve().parents[1]
 QUICK = ROOT / "configs" / "quickstart.yaml"
 runner = CliRunner()
-COMMANDS = ["run", "validate", "init", "info", "schema"]
+COMMANDS = ["run", "validate", "init", "info", "schema", "campaign"]
+
+
+@pytest.fixture(autouse=True)
+def _scene_only(monkeypatch, request):
+    """The CLI tests exercise the command line, not the physics: scene-only runs, except for
+    the one end-to-end test marked `solver`."""
+    if "solver" not in request.keywords:
+        monkeypatch.setenv("CFRPCUT_SOLVER", "none")
 
 
 def test_version():
@@ -91,6 +99,23 @@ def test_run_writes_a_result_and_info_reads_it(tmp_path):
     assert "phase_map" in res.scene
     i = runner.invoke(app, ["info", str(out / "quickstart.h5")])
     assert i.exit_code == 0 and "quickstart" in i.output and "provenance" in i.output
+
+
+@pytest.mark.solver
+def test_run_with_the_sph_solver_end_to_end(tmp_path):
+    """A real (very short) SPH cut through the CLI: history, frames and summary are written."""
+    from cfrpcut.results.hdf5 import read_result
+
+    r = runner.invoke(app, ["run", str(QUICK), "--out", str(tmp_path),
+                            "--set", "cut.length_um=3", "--set", "output.n_frames=2"])
+    assert r.exit_code == 0, r.output
+    res = read_result(tmp_path / "quickstart.h5")
+    h = res.history
+    assert len(h["time_s"]) > 10 and h["time_s"][-1] > 0
+    assert len(res.frames) >= 2
+    assert "Fc_N_per_mm" in h and "Ft_N_per_mm" in h
+    # the tool entered the material: it was pushed back at some sample
+    assert h["Fc_N_per_mm"].max() > 0
 
 
 def test_run_set_changes_the_name_and_the_file(tmp_path):
