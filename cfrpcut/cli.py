@@ -256,5 +256,7 @@ if __name__ == "__main__":  # pragma: no cover
 
 # commands that live with their layer
 from cfrpcut.campaign.cli import campaign  # noqa: E402
+from cfrpcut.report.cli import report  # noqa: E402
 
 app.command("campaign")(campaign)
+app.command("report")(report)

@@ -17,7 +17,7 @@ from cfrpcut.config import Case, load_case_text
 ROOT = Path(__file__).resolve().parents[1]
 QUICK = ROOT / "configs" / "quickstart.yaml"
 runner = CliRunner()
-COMMANDS = ["run", "validate", "init", "info", "schema", "campaign"]
+COMMANDS = ["run", "validate", "init", "info", "schema", "campaign", "report"]
 
 
 @pytest.fixture(autouse=True)
