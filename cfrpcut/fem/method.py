@@ -1,0 +1,421 @@
+"""The 2D FEM method end to end: scene → fibre-conforming tied mesh with cohesive interfaces →
+engine state → run → HDF5 result (docs/fem.md "Cutting run").
+
+Python API:
+
+    model = build_model(case)              # FemModel: state, mesh, props, t_end
+    run(model.state, step.run_block, t_end=model.t_end)     # cfrpcut.engine.driver.run
+    run_fem(case, writer, progress=None)   # the whole cutting case, into a ResultWriter
+
+Mesh: `fem.mesh.micro_zone_mesh` (seed `method.seed_um`, the scene's fibre layout) inside a
+rectangular EHM workpiece (`fem.mesh.workpiece_mesh`, tied along every micro boundary but the
+top; `method.tie: conforming` is not available yet, the tie is used for both settings and the
+provenance says so), every fibre–matrix interface of the micro zone split into cohesive
+elements (`fem.cohesive_mesh.split_two_zone`). Nodal masses lumped (¼ ρA per corner); the tie
+slaves' masses go to their masters (slaves keep 1e-9 of theirs: the engine needs m > 0, and
+their motion is the masters'). Fixed: both DOFs of the workpiece's bottom and far-end (x = x1)
+nodes. FE nodes have contact offset 0; EHM nodes are flagged for the engine's health check.
+
+SI inside; µm scene → m here. Forces per unit width N/m in the engine, N/mm in /history.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from cfrpcut.engine import layout as L
+from cfrpcut.engine.driver import run
+from cfrpcut.engine.state import EngineConfig, EngineState, make_state
+from cfrpcut.fem import step as S
+from cfrpcut.fem.mesh import EHM, FIBRE, MATRIX
+
+PROVENANCE_EHM = "EHM zone as FE quads (gmsh), tied to the micro zone (fem.tie)"
+SLAVE_MASS_FRACTION = 1e-9
+
+
+@dataclass
+class FemModel:
+    state: EngineState
+    mesh: object              # fem.cohesive_mesh.CohesiveMesh (µm)
+    two_zone: object          # fem.mesh.TwoZoneMesh
+    props: dict
+    scene: object
+    t_end: float
+    build_s: float
+    n_micro_elements: int
+    seed_um: float
+
+
+def mesh_offset_um(scene) -> float:
+    """fem.mesh's layer offset from the scene layout (fem/mesh.py docstring):
+    offset = layer_offset − D/2 − depth_of_cut·cos θ."""
+    lay = scene.layout
+    th = math.radians(lay.theta_deg)
+    return float(lay.layer_offset_um - 0.5 * lay.fibre_diameter_um - scene.depth_um * math.cos(th))
+
+
+def build_mesh(scene, seed_um: float):
+    """(TwoZoneMesh, CohesiveMesh) of a 2D scene: micro zone + EHM workpiece + cohesive split."""
+    from cfrpcut.fem.cohesive_mesh import split_two_zone
+    from cfrpcut.fem.mesh import micro_zone_mesh, workpiece_mesh
+    mz = scene.micro_zone
+    lay = scene.layout
+    micro = micro_zone_mesh(lay.theta_deg, mz.width, mz.height, seed_um=seed_um,
+                            offset_um=mesh_offset_um(scene),
+                            fibre_thickness_um=lay.fibre_diameter_um, period_um=lay.period_normal_um)
+    tz = workpiece_mesh(micro, scene.ehm_depth_um, max_size_um=scene.ehm_element_size_um)
+    return tz, split_two_zone(tz)
+
+
+def _cohesive_dt(cm, mass, K):
+    """Critical step of the stiffest twin pair: ω² = k (1/m_a + 1/m_b), k = Σ K ℓ/2 of the
+    cohesive points on the pair (docs/fem.md "Cohesive forces"), physical masses."""
+    k = cm.n_cohesive
+    if k == 0:
+        return np.inf
+    n = mass.shape[0]
+    kn = np.zeros(n)
+    ell = cm.cohesive_length_um * 1e-6
+    for s in range(4):
+        np.add.at(kn, cm.cohesive_nodes[:, s], 0.5 * K * ell)
+    dt = np.inf
+    for p in range(2):
+        a = cm.cohesive_nodes[:, p]
+        b = cm.cohesive_nodes[:, 2 + p]
+        split = a != b
+        if not np.any(split):
+            continue
+        kk = np.maximum(kn[a], kn[b])[split]
+        w2 = kk * (1.0 / mass[a][split] + 1.0 / mass[b][split])
+        dt = min(dt, float(np.min(2.0 / np.sqrt(w2))))
+    return dt
+
+
+def method_arrays(cm, tz, props: dict, densities: dict, shear: dict, *, kappa_s: float,
+                  kappa_v: float, bulk_q1: float, bulk_q2: float) -> tuple[dict, np.ndarray]:
+    """The ordered dict of the FEM arrays (step.DATA_FIELDS order) and the lumped physical
+    nodal masses after the tie (kg/m)."""
+    from cfrpcut.fem.quad import QuadModel, lumped_mass, node_element_incidence
+    from cfrpcut.fem.tie import tie_gather
+    from cfrpcut.materials import props as P
+    X = np.ascontiguousarray(cm.nodes_um * 1e-6)
+    quads = np.ascontiguousarray(cm.quads, np.int64)
+    phase = cm.phase.astype(np.int64)
+    n, m = X.shape[0], quads.shape[0]
+    rho = np.array([densities[MATRIX], densities[FIBRE], densities[EHM]])[phase]
+    M = np.array([P.matrix_p_wave_modulus(props["matrix"]),
+                  P.orthotropic_p_wave_modulus(props["fibre"]),
+                  P.orthotropic_p_wave_modulus(props["ehm"])])[phase]
+    c_el = np.sqrt(M / rho)
+    G = np.array([shear[MATRIX], shear[FIBRE], shear[EHM]])[phase]
+    qm = QuadModel(X, quads, G, kappa_stiffness=kappa_s, density=rho, wave_speed=c_el,
+                   kappa_viscous=kappa_v)
+    mass = lumped_mass(qm.area0, rho, quads, n)
+    tie = tz.tie
+    mcol = mass.reshape(n, 1).copy()
+    slave_mass = mass[tie.slaves].copy()
+    tie_gather(mcol, tie.slaves, tie.m_ptr, tie.m_nodes, tie.m_entry_slave, tie.m_entry_weight)
+    mass = mcol[:, 0].copy()
+    mass[tie.slaves] = SLAVE_MASS_FRACTION * slave_mass
+    cprops = np.ascontiguousarray(props["interface"], np.float64)
+    k = cm.n_cohesive
+    cptr, cinc_e, cinc_c = node_element_incidence(cm.cohesive_nodes.astype(np.int64), n) if k else \
+        (np.zeros(n + 1, np.int64), np.zeros(0, np.int64), np.zeros(0, np.int64))
+    eye = np.zeros((m, 2, 2))
+    eye[:, 0, 0] = 1.0
+    eye[:, 1, 1] = 1.0
+    prm = np.zeros(S.NPRM)
+    prm[S.P_BULK_Q1] = bulk_q1
+    prm[S.P_BULK_Q2] = bulk_q2
+    prm[S.P_HAS_BULK] = 1.0 if (bulk_q1 > 0.0 or bulk_q2 > 0.0) else 0.0
+    prm[S.P_DT_COH] = _cohesive_dt(cm, mass, float(cprops[P.COH_K]))
+    d = dict(
+        m_phys=mass.copy(), quads=quads, b0=qm.b0, area0=qm.area0, gamma0=qm.gamma0,
+        k_hg=qm.k_hg, c_hgv=qm.c_hgv, alive=np.ones(m), phase=phase,
+        F=eye.copy(), F_old=eye.copy(), stress=np.zeros((m, 6)), shat=np.zeros((m, 6)),
+        mstate=np.zeros((m, P.MAT_NSTATE)), fstate=np.zeros((m, P.ORTHO_NSTATE)),
+        failed=np.zeros(m, np.bool_), edens=np.zeros(m),
+        b=qm.b0.copy(), area=qm.area0.copy(), Lv=np.zeros((m, 2, 2)), q_stress=np.zeros((m, 6)),
+        zero_stress=np.zeros((m, 6)), zeros_m=np.zeros(m), fe=np.zeros((m, 4, 2)),
+        e_hg=np.zeros(m), p_hgv=np.zeros(m), e_dummy=np.zeros(m), p_dummy=np.zeros(m),
+        rho0=rho, c_el=c_el, lchar=np.zeros(m),
+        ptr=qm.ptr, inc_e=qm.inc_elem, inc_c=qm.inc_corner,
+        cnodes=np.ascontiguousarray(cm.cohesive_nodes, np.int64),
+        cbulk=np.ascontiguousarray(cm.cohesive_bulk, np.int64),
+        cstate=np.zeros((k, 2, 3)), cprops=cprops, calive=np.ones(k), calive_old=np.ones(k),
+        fc=np.zeros((k, 4, 2)), ctrac=np.zeros((k, 2, 3)), cdw=np.zeros(k), cenergy=np.zeros(k),
+        cptr=cptr, cinc_e=cinc_e, cinc_c=cinc_c,
+        t_slaves=tie.slaves.astype(np.int64), t_masters=tie.masters.astype(np.int64),
+        t_weights=np.ascontiguousarray(tie.weights, np.float64), t_mptr=tie.m_ptr.astype(np.int64),
+        t_mnodes=tie.m_nodes.astype(np.int64), t_mslave=tie.m_entry_slave.astype(np.int64),
+        t_mweight=np.ascontiguousarray(tie.m_entry_weight, np.float64),
+        props_fibre=np.ascontiguousarray(props["fibre"], np.float64),
+        props_matrix=np.ascontiguousarray(props["matrix"], np.float64),
+        props_ehm=np.ascontiguousarray(props["ehm"], np.float64),
+        f_s=np.zeros((n, 2)), f_h=np.zeros((n, 2)), f_q=np.zeros((n, 2)), f_c=np.zeros((n, 2)),
+        node_live=np.ones(n, np.bool_), was_live=np.ones(n, np.bool_),
+        prm=prm, wacc=np.zeros(S.NWACC), ist=np.zeros(S.NIST, np.int64), r_old=np.zeros(4),
+        fe_s=np.zeros((m, 4, 2)), r_el=np.zeros(m), w_el=np.zeros(m), wp_el=np.zeros(m),
+        frozen_now=np.zeros(n, np.uint8),
+    )
+    assert tuple(d) == S.DATA_FIELDS
+    return d, mass
+
+
+def engine_config(case, seed_m: float, c_max: float) -> EngineConfig:
+    """The case's engine numbers (docs/engine.md table); safety = method.cfl (step.fem_rhs
+    reports the critical step). Health: penetration beyond half a seed, speed beyond the
+    fastest wave speed."""
+    c = case.contact
+    return EngineConfig(
+        mass_scale=case.time_scaling.mass_factor,
+        cutting_speed_m_per_s=case.cut.speed_mm_per_min / 6e4,
+        speed_scale=case.time_scaling.speed_factor,
+        safety=float(case.method.cfl), penalty_c=c.penalty_factor, friction_mu=c.friction,
+        tangential_ratio=c.tangential_penalty_factor / c.penalty_factor,
+        ramp_travel_m=case.cut.ramp_um * 1e-6,
+        pen_limit_m=0.5 * seed_m, v_limit_m_per_s=c_max,
+        history_every=case.output.history_interval_steps, health_every=200)
+
+
+def build_model(case, scene=None) -> FemModel:
+    """Mesh, materials and engine state of a 2D FEM cutting case."""
+    from cfrpcut.materials.props import props_from_config
+    from cfrpcut.scene.tool import tool_geometry
+    from cfrpcut.scene.zones import build_scene
+    from cfrpcut.sph.method import travel_time
+
+    t0 = time.perf_counter()
+    if case.dimension != 2:
+        raise ValueError(f"dimension = {case.dimension}: the FEM method runs 2D scenes only for now")
+    scene = build_scene(case) if scene is None else scene
+    seed = float(case.method.seed_um)
+    tz, cm = build_mesh(scene, seed)
+    mat = case.materials
+    theta = float(case.workpiece.fibre_orientation_deg)
+    props = props_from_config(mat, case.damage.sph, mode="fem", fibre_angle_deg=theta,
+                              element_length_m=seed * 1e-6)
+    from cfrpcut.materials import props as P
+    dens = {MATRIX: mat.matrix.density_kg_per_m3, FIBRE: mat.fibre.density_kg_per_m3,
+            EHM: mat.ehm.density_kg_per_m3}
+    shear = {MATRIX: float(props["matrix"][P.MAT_G]), FIBRE: mat.fibre.G12_GPa * 1e9,
+             EHM: mat.ehm.G12_GPa * 1e9}
+    hg = case.method.hourglass
+    ks, kv = (hg.coefficient, 0.0) if hg.type == "stiffness" else (0.0, hg.coefficient)
+    bv = case.method.bulk_viscosity
+    data, mass = method_arrays(cm, tz, props, dens, shear, kappa_s=ks, kappa_v=kv,
+                               bulk_q1=bv.linear, bulk_q2=bv.quadratic)
+    c_max = float(np.max(data["c_el"]))
+    cfg = engine_config(case, seed * 1e-6, c_max)
+    x = cm.nodes_um * 1e-6
+    y_bot, x_end = float(x[:, 1].min()), float(x[:, 0].max())
+    tol = 1e-6 * seed * 1e-6
+    fixed_node = (np.abs(x[:, 1] - y_bot) < tol) | (np.abs(x[:, 0] - x_end) < tol)
+    fixed_node[tz.tie.slaves] = False          # slaves follow their masters
+    fixed = np.column_stack([fixed_node, fixed_node])
+    ehm_node = np.zeros(x.shape[0], np.uint8)
+    ehm_node[np.unique(cm.quads[cm.phase == EHM])] = 1
+    t = scene.tool
+    geom = tool_geometry(t.edge_radius * 1e-6, t.rake_deg, t.clearance_deg,
+                         t.rake_length * 1e-6, t.flank_length * 1e-6)
+    start = np.array(scene.tool_start_um) * 1e-6
+    state = make_state(x, mass, geom, start, cfg, offset=np.zeros(x.shape[0]), ehm=ehm_node,
+                       fixed=fixed, method=data)
+    t_end = travel_time(scene.tool_travel_um * 1e-6, case.cut.ramp_um * 1e-6, cfg.scaled_speed)
+    return FemModel(state, cm, tz, props, scene, t_end, time.perf_counter() - t0,
+                    tz.n_micro_elements, seed)
+
+
+# ------------------------------------------------------------------------------ output
+def node_phase(model: FemModel) -> np.ndarray:
+    """Phase per node: the phase of its first incident element (output only)."""
+    d = model.state.method
+    ptr, inc = d["ptr"], d["inc_e"]
+    first = inc[np.minimum(ptr[:-1], inc.shape[0] - 1)]
+    return d["phase"][first].astype(np.int8)
+
+
+def cohesive_node_damage(state: EngineState) -> np.ndarray:
+    """Per node: the largest cohesive damage (SDEG) of the cohesive points on it (0 elsewhere);
+    1 for a cohesive element failed by connectivity."""
+    d = state.method
+    out = np.zeros(state.n_nodes)
+    cn = d["cnodes"]
+    if cn.shape[0]:
+        dmg = np.where(d["calive"] > 0.0, d["cstate"][:, :, 0].max(axis=1), 1.0)
+        for s in range(4):
+            np.maximum.at(out, cn[:, s], dmg)
+    return out
+
+
+def debonded_length_m(model: FemModel) -> float:
+    """Interface length (m per unit width) whose cohesive elements are fully damaged or failed."""
+    d = model.state.method
+    if d["cnodes"].shape[0] == 0:
+        return 0.0
+    gone = (d["calive"] <= 0.0) | (d["cstate"][:, :, 0].min(axis=1) >= 1.0)
+    return float(np.sum(model.mesh.cohesive_length_um[gone]) * 1e-6)
+
+
+def frame_of(model: FemModel) -> dict:
+    """One /frames entry: node positions/velocities/alive/phase/cohesive damage, and the
+    element connectivity with per-element alive, phase, eps_pl, von Mises (cell data)."""
+    st = model.state
+    d = st.method
+    vm = np.zeros(d["quads"].shape[0])
+    S.von_mises_2d(d["stress"], vm)
+    ph = d["phase"]
+    return {
+        "time_s": st.time, "step": st.step,
+        "tool_x_m": float(st.sc[L.S_TOOL_X]), "tool_y_m": float(st.sc[L.S_TOOL_Y]),
+        "position_m": st.x.copy(), "velocity_m_per_s": st.v.copy(),
+        "alive": d["node_live"].copy(), "phase": node_phase(model),
+        "damage": cohesive_node_damage(st),
+        "elements": d["quads"].copy(),
+        "element_alive": d["alive"] > 0.0, "element_phase": ph.astype(np.int8),
+        "eps_pl": np.where(ph == MATRIX, d["mstate"][:, 0], 0.0),
+        "von_mises_Pa": vm,
+    }
+
+
+def summarise(case, model: FemModel, hist: dict, timing: dict) -> dict:
+    """/summary: steady statistics, quasi-static flags, energy residual, size, timing."""
+    from cfrpcut.scene import rules
+    st = model.state
+    d = st.method
+    scene = model.scene
+    last = {k: float(v[-1]) for k, v in hist.items() if k.endswith("_J_per_m") and v.size}
+    out = {"solver": "fem", "complete_physics": True, "method": "fem",
+           "n_nodes": st.n_nodes, "n_elements": int(d["quads"].shape[0]),
+           "n_micro_elements": int(model.n_micro_elements),
+           "n_cohesive": int(d["cnodes"].shape[0]), "n_tie_slaves": int(d["t_slaves"].shape[0]),
+           "n_steps": st.step, "n_deleted": int(d["ist"][S.I_DELETED]),
+           "n_cohesive_failed_by_connectivity": int(d["ist"][S.I_COH_FAILED]),
+           "n_nodes_frozen": int(d["ist"][S.I_FROZEN]),
+           "n_inverted_deleted": int(d["ist"][S.I_BAD]),
+           "eroded_elastic_J_per_m": float(d["wacc"][S.W_ER_ELASTIC]),
+           "eroded_elastic_kernel_formula_J_per_m": float(d["wacc"][S.W_ER_KERNEL]),
+           "eroded_kinetic_J_per_m": float(d["wacc"][S.W_ER_KE]),
+           "eroded_contact_J_per_m": float(d["wacc"][S.W_ER_CONTACT]),
+           "eroded_cohesive_J_per_m": float(d["wacc"][S.W_ER_COH]),
+           "debonded_length_um": debonded_length_m(model) * 1e6,
+           "n_projected": st.n_projected, "seed_um": model.seed_um,
+           "tool_speed_m_per_s": case.tool_speed_m_per_s,
+           "scaled_speed_m_per_s": case.scaled_speed_m_per_s,
+           "inertial_stress_ratio": case.inertial_stress_ratio,
+           "max_penetration_m": float(np.max(hist["max_penetration_m"])) if hist["time_s"].size else 0.0,
+           **timing}
+    ie = last.get("internal_J_per_m", 0.0)
+    out["hourglass_over_internal"] = (last.get("hourglass_J_per_m", 0.0) / ie) if ie else float("nan")
+    x_um = hist["tool_displacement_m"] * 1e6
+    contact_travel = scene.tool_contact_x_um - scene.tool_start_um[0]
+    w0 = 0
+    try:
+        from cfrpcut.report import steady as rs
+        period = rules.period_along_cut_um(float(case.workpiece.fibre_orientation_deg),
+                                           case.period_normal_um)
+        transient = rs.default_transient_um(case.cut.depth_um, contact_travel)
+        fc = rs.steady_stats(x_um, hist["Fc_N_per_mm"], period, transient)
+        ft = rs.steady_stats(x_um, hist["Ft_N_per_mm"], period, transient)
+        out.update(fc.as_dict("Fc_", "_N_per_mm"))
+        out.update(ft.as_dict("Ft_", "_N_per_mm"))
+        out["steady_period_um"] = period
+        out["steady"] = bool(rs.steadiness(x_um, hist["Fc_N_per_mm"], period, transient).steady)
+        w0 = int(np.searchsorted(x_um, fc.window_start_um)) if fc.n_blocks > 0 else 0
+        after = x_um >= transient
+        if np.count_nonzero(after) >= 2:
+            xa = x_um[after]
+            for name in ("Fc", "Ft"):
+                ya = hist[f"{name}_N_per_mm"][after]
+                out[f"{name}_mean_after_transient_N_per_mm"] = float(
+                    np.trapezoid(ya, xa) / (xa[-1] - xa[0])) if xa[-1] > xa[0] else float("nan")
+            out["after_transient_from_um"] = float(transient)
+    except Exception as e:  # noqa: BLE001 - report why, keep the run's result
+        out["steady_note"] = f"steady statistics unavailable: {type(e).__name__}: {e}"
+    try:
+        from cfrpcut.report import quasistatic as rq
+        out.update(rq.quasi_static(hist, w0).as_dict())
+    except Exception as e:  # noqa: BLE001
+        out["quasi_static_note"] = f"quasi-static flags unavailable: {type(e).__name__}: {e}"
+    w_ext = hist["external_tool_J_per_m"] + hist["external_bc_J_per_m"]
+    res = hist["residual_J_per_m"]
+    out["external_work_J_per_m"] = float(w_ext[-1] - w_ext[0])
+    out["residual_J_per_m"] = float(res[-1])
+    out["energy_residual_ratio"] = (float(abs(res[-1]) / abs(w_ext[-1] - w_ext[0]))
+                                    if w_ext[-1] != w_ext[0] else float("nan"))
+    out["not_measured"] = ("bouncing back, actual depth of cut, recovery flag and damage depth "
+                           "are not extracted yet; no workpiece self-contact")
+    return out
+
+
+def run_fem(case, writer, progress=None, scene=None, checkpoint=None) -> dict:
+    """Run the 2D FEM cutting case into an open `ResultWriter`: history, frames, summary
+    (mirrors `sph.method.run_sph`). progress(done_fraction, state) is called after every
+    block (optional). Returns the summary dict (also set on the writer). A failed health
+    check ends the run at the last good state, which is still written (history, a last
+    frame); the summary then has `complete_physics = False` and `health_failure`.
+    checkpoint: an optional `cfrpcut.checkpoint.Checkpointer` (checkpoints, resume, signals)."""
+    from cfrpcut.engine.driver import HealthError
+    from cfrpcut.sph.method import history_columns
+    t0 = time.perf_counter()
+    model = build_model(case, scene)
+    st = model.state
+    n_frames = max(int(case.output.n_frames), 0)
+    t_end = model.t_end
+    x0, y0 = float(st.sc[L.S_TOOL_X0]), float(st.sc[L.S_TOOL_Y0])
+    # compile (or load the cache) and the initial force evaluation: the first block of 1 step
+    tc = time.perf_counter()
+    run(st, S.run_block, n_steps=1, block_steps=1)
+    compile_s = time.perf_counter() - tc
+    k0 = checkpoint.restore(st) if checkpoint is not None else None
+    if n_frames and k0 is None:
+        writer.add_frame(frame_of(model))
+    rows_written = 0
+
+    def flush():
+        nonlocal rows_written
+        h = st.history_array()
+        if h.shape[0] > rows_written:
+            writer.append_history(history_columns(h[rows_written:], x0, y0))
+            rows_written = h.shape[0]
+
+    def on_block(s):
+        if progress is not None:
+            progress(min(1.0, s.time / t_end), s)
+        if checkpoint is not None:
+            checkpoint.after_block(s)
+
+    tr = time.perf_counter()
+    targets = [t_end * (k + 1) / max(n_frames - 1, 1) for k in range(max(n_frames - 1, 1))]
+    failure = None
+    for tk in targets[k0 or 0:]:
+        try:
+            run(st, S.run_block, t_end=tk, block_wall_s=2.0, on_block=on_block)
+        except HealthError as e:
+            failure = e.diagnosis
+        flush()
+        if n_frames:
+            writer.add_frame(frame_of(model))
+        if failure is not None:
+            break
+    run_s = time.perf_counter() - tr
+    flush()
+    h = history_columns(st.history_array(), x0, y0)
+    n_el = int(st.method["quads"].shape[0])
+    timing = {"compile_and_first_step_s": compile_s, "run_time_s": run_s,
+              "wall_time_s": time.perf_counter() - t0, "build_time_s": model.build_s,
+              "element_steps_per_s": n_el * st.step / max(run_s, 1e-9)}
+    summary = summarise(case, model, h, timing)
+    if failure is not None:
+        summary["complete_physics"] = False
+        summary["health_failure"] = failure
+        summary["t_end_s"] = t_end
+    writer.set_summary(summary)
+    writer.update_provenance(ehm_zone=PROVENANCE_EHM,
+                             fem_tie="tie (method.tie = conforming is not built yet: the tie is used)",
+                             steps=st.step, wall_time_s=timing["wall_time_s"])
+    return summary

@@ -1,0 +1,415 @@
+"""The 2D FEM contributor on the shared engine: `fem_rhs` and its block loop (docs/engine.md,
+"How a method plugs in"; docs/fem.md "Cutting run").
+
+One step, at the new positions x_{n+1} with the half-step velocities v_{n+½}:
+
+1. tie: slave nodes (micro-zone boundary) take the interpolated master position/velocity;
+2. F of every element from its nodes (`quad.deformation_gradient`, reference b⁰);
+3. the shared material kernel per element (matrix J2 + FEM `failed` flag, fibre max-principal
+   criterion, EHM elastic), prange over elements through a plain (non-inline) call;
+4. deletion at that step of every element whose flag is set (`erosion.erode`), its stored
+   elastic + hourglass energy booked as eroded; cohesive elements attached to it fail by
+   connectivity (the paper's VUSDFLD) and their stored energy is booked as eroded too; nodes
+   left without a live element are frozen (v = 0, kinetic energy booked as eroded) and leave
+   contact (`active = 0`);
+5. forces, each kind into its own nodal array so that its work is its own energy term:
+   stress (`element_forces` with the stress, no hourglass), hourglass (stiffness FB form +
+   optional viscous, no stress), bulk viscosity (Abaqus' linear + quadratic pressure q),
+   cohesive (`cohesive.cohesive_forces`); gathered per node (race-free, fixed order) and
+   tie-gathered onto the masters; f −= Σ (fe is the internal force);
+6. energies: the work of each force kind over the step, ½dt (f_n + f_{n+1})·v_{n+½} — the
+   exact discrete work of velocity Verlet — cumulative in `wacc`; internal = stress work −
+   eroded elastic part, hourglass = hourglass work − eroded hourglass part, cohesive =
+   cohesive work − eroded cohesive part, viscous = bulk-viscosity work;
+7. stable step for the physical masses: min over live elements of L/c (L = A/ℓ_max; with
+   bulk viscosity × (√(1 + ξ²) − ξ), Abaqus' form) combined with the cohesive twin-pair nodal limit √(2m/k) as 1/dt² = 1/dt_e² + 1/dt_c².
+
+All SI, per unit width (N/m, J/m). Every global sum is a serial loop in element/node order:
+the histories are the same for any thread count.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from cfrpcut.engine.kernels import begin_step, finish_step, should_stop, start_finish, start_prepare
+from cfrpcut.engine.layout import (I_STARTED, I_STEP, P_KT_RATIO, P_PEN_C, O_COHESIVE, O_DAMAGE, O_DT, O_ERODED,
+                                   O_HOURGLASS, O_INTERNAL, O_PLASTIC, O_VISCOUS, S_DT, S_TIME)
+from cfrpcut.fem.cohesive import cohesive_energy, cohesive_forces
+from cfrpcut.fem.cohesive_mesh import fail_by_connectivity
+from cfrpcut.fem.erosion import live_nodes
+from cfrpcut.fem.quad import (characteristic_length, deformation_gradient, element_forces,
+                              element_geometry, velocity_gradient)
+from cfrpcut.fem.tie import tie_gather, tie_interpolate
+from cfrpcut.materials.ehm import ehm_update_plane
+from cfrpcut.materials.fibre import fibre_elastic_energy, fibre_update_plane
+from cfrpcut.materials.matrix import matrix_elastic_energy, matrix_update_plane
+
+# prm (float64)
+P_BULK_Q1 = 0          # linear bulk-viscosity coefficient b1
+P_BULK_Q2 = 1          # quadratic bulk-viscosity coefficient b2
+P_DT_COH = 2           # s: cohesive twin-pair limit √(2 m / k) for the physical masses (inf: none)
+P_HAS_BULK = 3         # 1: bulk viscosity on
+NPRM = 4
+
+# wacc (float64, cumulative J/m)
+W_STRESS = 0
+W_HG = 1
+W_BULK = 2
+W_COH = 3
+W_ER_ELASTIC = 4       # eroded elastic energy of deleted elements
+W_ER_HG = 5            # eroded hourglass energy of deleted elements
+W_ER_COH = 6           # eroded stored energy of cohesive elements failed by connectivity
+W_ER_KE = 7            # kinetic energy of nodes frozen when their last element went
+W_PLASTIC = 8
+W_DAMAGE = 9           # matrix damage release + fibre release + cohesive dissipation
+W_ER_KERNEL = 10       # diagnostic: the kernels' stored-energy formula at deletion (not booked)
+W_ER_CONTACT = 11      # contact springs (penalty + stick) of nodes frozen while touching the tool
+NWACC = 12
+
+# ist (int64)
+I_DELETED = 0          # elements deleted so far
+I_COH_FAILED = 1       # cohesive elements failed by connectivity so far
+I_FROZEN = 2           # nodes frozen (left without elements)
+I_BAD = 3              # elements deleted because the kernel returned ok = False (inverted)
+I_LAST_DELETE_STEP = 4
+NIST = 5
+
+DATA_FIELDS = (
+    "m_phys", "quads", "b0", "area0", "gamma0", "k_hg", "c_hgv", "alive", "phase",
+    "F", "F_old", "stress", "shat", "mstate", "fstate", "failed", "edens",
+    "b", "area", "Lv", "q_stress", "zero_stress", "zeros_m", "fe", "e_hg", "p_hgv",
+    "e_dummy", "p_dummy", "rho0", "c_el", "lchar",
+    "ptr", "inc_e", "inc_c",
+    "cnodes", "cbulk", "cstate", "cprops", "calive", "calive_old", "fc", "ctrac", "cdw", "cenergy",
+    "cptr", "cinc_e", "cinc_c",
+    "t_slaves", "t_masters", "t_weights", "t_mptr", "t_mnodes", "t_mslave", "t_mweight",
+    "props_fibre", "props_matrix", "props_ehm",
+    "f_s", "f_h", "f_q", "f_c", "node_live", "was_live",
+    "prm", "wacc", "ist", "r_old", "fe_s", "r_el", "w_el", "wp_el", "frozen_now",
+)
+
+_I_FROZEN_NOW = DATA_FIELDS.index("frozen_now")
+_I_WACC = DATA_FIELDS.index("wacc")
+
+
+@njit(cache=True)
+def _element_material(e, F_old, F, shat, mstate, fstate, phase, pf, pm, pe, stress):
+    """One element's stress from its phase's shared kernel: (ok, failed, Δw_pl, Δw_dmg) J/m³.
+    A plain call (the kernels are inline="always"; inlining them into a parfor body trips
+    Numba's array analysis, as noted in sph/step.py)."""
+    ph = phase[e]
+    if ph == 0:
+        ok, dwp, dwd = matrix_update_plane(F_old[e], F[e], shat[e], mstate[e], pm, stress[e])
+        return ok, mstate[e, 3] > 0.5, dwp, dwd
+    if ph == 1:
+        ok, dwd = fibre_update_plane(F[e], fstate[e], pf, stress[e])
+        return ok, fstate[e, 1] > 0.5, 0.0, dwd
+    ok = ehm_update_plane(F[e], fstate[e], pe, stress[e])
+    return ok, False, 0.0, 0.0
+
+
+@njit(cache=True, parallel=True)
+def material_update(alive, F_old, F, shat, mstate, fstate, phase, pf, pm, pe, stress, area,
+                    failed, w_pl, w_dmg, bad):
+    """Stress of every live element (independent per element: prange without races).
+    failed (m,) bool: the kernel's criterion (or an inverted element); w_pl, w_dmg (m,) J/m."""
+    for e in prange(F.shape[0]):
+        if alive[e] <= 0.0:
+            failed[e] = False
+            w_pl[e] = 0.0
+            w_dmg[e] = 0.0
+            bad[e] = 0.0
+            continue
+        ok, fl, dwp, dwd = _element_material(e, F_old, F, shat, mstate, fstate, phase, pf, pm, pe, stress)
+        failed[e] = fl or (not ok)
+        bad[e] = 0.0 if ok else 1.0
+        w_pl[e] = dwp * area[e]
+        w_dmg[e] = dwd * area[e]
+
+
+@njit(cache=True)
+def _stored_density(e, phase, F, shat, mstate, fstate, pf, pm, pe):
+    """Stored elastic energy density (J/m³) of element e (for the eroded energy)."""
+    ph = phase[e]
+    if ph == 0:
+        return matrix_elastic_energy(shat[e], mstate[e], pm)
+    F3 = np.zeros((3, 3))
+    F3[0, 0] = F[e, 0, 0]
+    F3[0, 1] = F[e, 0, 1]
+    F3[1, 0] = F[e, 1, 0]
+    F3[1, 1] = F[e, 1, 1]
+    F3[2, 2] = 1.0
+    if ph == 1:
+        return fibre_elastic_energy(F3, fstate[e], pf)
+    return fibre_elastic_energy(F3, fstate[e], pe)
+
+
+@njit(cache=True, parallel=True)
+def bulk_viscosity(Lv, area, area0, rho0, c_el, alive, b1, b2, q_stress):
+    """Bulk viscosity pressure, Abaqus/Explicit form (the paper's code; its defaults b1 = 0.06,
+    b2 = 1.2 are the config's): q = −b1 ρ c ℓ ε̇v (always) + ρ (b2 ℓ ε̇v)² (compression only),
+    ℓ = √A, ρ = ρ0 A0/A, ε̇v = tr L; stored as the stress −q I (xx, yy, zz) so that its forces
+    and its work are its own energy term."""
+    for e in prange(Lv.shape[0]):
+        ev = Lv[e, 0, 0] + Lv[e, 1, 1]
+        q = 0.0
+        if alive[e] > 0.0:
+            ell = math.sqrt(area[e])
+            rho = rho0[e] * area0[e] / area[e]
+            q = -b1 * rho * c_el[e] * ell * ev
+            if ev < 0.0:
+                q += rho * (b2 * ell * ev) ** 2
+        q_stress[e, 0] = -q
+        q_stress[e, 1] = -q
+        q_stress[e, 2] = -q
+
+
+@njit(cache=True, parallel=True)
+def gather_into(fe, ptr, elem, corner, out):
+    """out (n, 2) = Σ over incident entries of fe[e, corner, :] (per node, fixed order)."""
+    for i in prange(out.shape[0]):
+        sx = 0.0
+        sy = 0.0
+        for k in range(ptr[i], ptr[i + 1]):
+            sx += fe[elem[k], corner[k], 0]
+            sy += fe[elem[k], corner[k], 1]
+        out[i, 0] = sx
+        out[i, 1] = sy
+
+
+@njit(cache=True, parallel=True)
+def element_power(fe, quads, v, r):
+    """r (m,) = Σ_a fe[e, a]·v[node a]: the power of each element's internal forces (W/m)."""
+    for e in prange(quads.shape[0]):
+        s = 0.0
+        for a in range(4):
+            i = quads[e, a]
+            s += fe[e, a, 0] * v[i, 0] + fe[e, a, 1] * v[i, 1]
+        r[e] = s
+
+
+@njit(cache=True)
+def _dot4(fs, fh, fq, fc, v, r):
+    """r[k] = Σ_i f_k[i]·v[i] for the four force kinds (serial: thread-independent)."""
+    r0 = 0.0
+    r1 = 0.0
+    r2 = 0.0
+    r3 = 0.0
+    for i in range(v.shape[0]):
+        r0 += fs[i, 0] * v[i, 0] + fs[i, 1] * v[i, 1]
+        r1 += fh[i, 0] * v[i, 0] + fh[i, 1] * v[i, 1]
+        r2 += fq[i, 0] * v[i, 0] + fq[i, 1] * v[i, 1]
+        r3 += fc[i, 0] * v[i, 0] + fc[i, 1] * v[i, 1]
+    r[0] = r0
+    r[1] = r1
+    r[2] = r2
+    r[3] = r3
+
+
+@njit(cache=True)
+def fem_rhs(x, v, f, active, step, t, dt, out, data):
+    """The FEM contributor (module docstring)."""
+    (m_phys, quads, b0, area0, gamma0, k_hg, c_hgv, alive, phase,
+     F, F_old, stress, shat, mstate, fstate, failed, edens,
+     b, area, Lv, q_stress, zero_stress, zeros_m, fe, e_hg, p_hgv,
+     e_dummy, p_dummy, rho0, c_el, lchar,
+     ptr, inc_e, inc_c,
+     cnodes, cbulk, cstate, cprops, calive, calive_old, fc, ctrac, cdw, cenergy,
+     cptr, cinc_e, cinc_c,
+     t_slaves, t_masters, t_weights, t_mptr, t_mnodes, t_mslave, t_mweight,
+     pf, pm, pe, f_s, f_h, f_q, f_c, node_live, was_live,
+     prm, wacc, ist, r_old, fe_s, r_el, w_el, wp_el, frozen_now) = data
+    n = x.shape[0]
+    m = quads.shape[0]
+    # 1. tie: slaves follow the master face (positions at n+1, half-step velocities)
+    if t_slaves.shape[0] > 0:
+        tie_interpolate(x, t_slaves, t_masters, t_weights)
+        tie_interpolate(v, t_slaves, t_masters, t_weights)
+    # work of last step's forces on this step's motion (first half of the trapezoid)
+    _dot4(f_s, f_h, f_q, f_c, v, r_old)
+    if dt > 0.0:                       # per element: first half of its stress work
+        element_power(fe_s, quads, v, r_el)
+        for e in range(m):
+            w_el[e] += 0.5 * dt * r_el[e]
+    # 2.-3. kinematics and material
+    element_geometry(x, quads, b, area)
+    if dt > 0.0:
+        F_old[:, :, :] = F
+        deformation_gradient(x, quads, b0, F)
+        material_update(alive, F_old, F, shat, mstate, fstate, phase, pf, pm, pe, stress, area,
+                        failed, edens, lchar, e_dummy)     # edens, lchar, e_dummy: scratch here
+        for e in range(m):                                  # serial sums
+            wacc[W_PLASTIC] += edens[e]
+            wacc[W_DAMAGE] += lchar[e]
+            wp_el[e] += edens[e] + lchar[e]
+            if e_dummy[e] > 0.0:
+                ist[I_BAD] += 1
+        # 4. deletion at this step
+        count = 0
+        for e in range(m):
+            if alive[e] > 0.0 and failed[e]:
+                count += 1
+        if count > 0:
+            for e in range(m):
+                if alive[e] > 0.0 and failed[e]:
+                    # the element's internal energy: its own stress work (first half of this
+                    # step included) less its plastic and damage dissipation, which stay in
+                    # internal_J; the kernels' stored-energy formula is kept as a diagnostic
+                    # (for the fibre's Biot-strain law at ~20 % transverse strain the two differ
+                    # by O(ε), docs/materials.md "Stress measure")
+                    wacc[W_ER_ELASTIC] += w_el[e] - wp_el[e]
+                    wacc[W_ER_KERNEL] += _stored_density(e, phase, F, shat, mstate, fstate,
+                                                         pf, pm, pe) * area[e]
+                    wacc[W_ER_HG] += e_hg[e]
+                    alive[e] = 0.0
+                    for k in range(6):
+                        stress[e, k] = 0.0
+            ist[I_DELETED] += count
+            ist[I_LAST_DELETE_STEP] = step
+            if cnodes.shape[0] > 0:
+                cohesive_energy(x, cnodes, cstate, cprops, calive, cenergy)
+                calive_old[:] = calive
+                fail_by_connectivity(alive, cbulk, calive)
+                for c in range(cnodes.shape[0]):
+                    if calive_old[c] > 0.0 and calive[c] <= 0.0:
+                        wacc[W_ER_COH] += cenergy[c]
+                        ist[I_COH_FAILED] += 1
+            was_live[:] = node_live
+            live_nodes(ptr, inc_e, alive, node_live)
+            for i in range(n):
+                if was_live[i] and not node_live[i]:
+                    frozen_now[i] = 1
+                    wacc[W_ER_KE] += 0.5 * m_phys[i] * (v[i, 0] * v[i, 0] + v[i, 1] * v[i, 1])
+                    ist[I_FROZEN] += 1
+    # 5. forces by kind
+    element_forces(x, v, quads, stress, gamma0, zeros_m, zeros_m, alive, fe_s, e_dummy, p_dummy)
+    gather_into(fe_s, ptr, inc_e, inc_c, f_s)
+    if dt > 0.0:                       # per element: second half of its stress work
+        element_power(fe_s, quads, v, r_el)
+        for e in range(m):
+            w_el[e] += 0.5 * dt * r_el[e]
+    element_forces(x, v, quads, zero_stress, gamma0, k_hg, c_hgv, alive, fe, e_hg, p_hgv)
+    gather_into(fe, ptr, inc_e, inc_c, f_h)
+    if prm[P_HAS_BULK] > 0.0:
+        velocity_gradient(v, quads, b, Lv)
+        bulk_viscosity(Lv, area, area0, rho0, c_el, alive, prm[P_BULK_Q1], prm[P_BULK_Q2], q_stress)
+        element_forces(x, v, quads, q_stress, gamma0, zeros_m, zeros_m, alive, fe, e_dummy, p_dummy)
+        gather_into(fe, ptr, inc_e, inc_c, f_q)
+    if cnodes.shape[0] > 0:
+        cohesive_forces(x, cnodes, cstate, cprops, calive, fc, ctrac, cdw)
+        gather_into(fc, cptr, cinc_e, cinc_c, f_c)
+        if dt > 0.0:
+            for c in range(cnodes.shape[0]):
+                wacc[W_DAMAGE] += cdw[c]
+    if t_slaves.shape[0] > 0:
+        tie_gather(f_s, t_slaves, t_mptr, t_mnodes, t_mslave, t_mweight)
+        tie_gather(f_h, t_slaves, t_mptr, t_mnodes, t_mslave, t_mweight)
+        tie_gather(f_q, t_slaves, t_mptr, t_mnodes, t_mslave, t_mweight)
+        tie_gather(f_c, t_slaves, t_mptr, t_mnodes, t_mslave, t_mweight)
+    for i in range(n):
+        f[i, 0] -= f_s[i, 0] + f_h[i, 0] + f_q[i, 0] + f_c[i, 0]
+        f[i, 1] -= f_s[i, 1] + f_h[i, 1] + f_q[i, 1] + f_c[i, 1]
+    # 6. energies (second half of the trapezoid, with this step's forces)
+    if dt > 0.0:
+        r0 = r_old[0]
+        r1 = r_old[1]
+        r2 = r_old[2]
+        r3 = r_old[3]
+        _dot4(f_s, f_h, f_q, f_c, v, r_old)
+        wacc[W_STRESS] += 0.5 * dt * (r0 + r_old[0])
+        wacc[W_HG] += 0.5 * dt * (r1 + r_old[1])
+        wacc[W_BULK] += 0.5 * dt * (r2 + r_old[2])
+        wacc[W_COH] += 0.5 * dt * (r3 + r_old[3])
+    # frozen nodes: no element left, out of contact, at rest (their KE is booked above)
+    for i in range(n):
+        if not node_live[i]:
+            active[i] = 0
+            v[i, 0] = 0.0
+            v[i, 1] = 0.0
+    out[O_INTERNAL] = wacc[W_STRESS] - wacc[W_ER_ELASTIC]
+    out[O_HOURGLASS] = wacc[W_HG] - wacc[W_ER_HG]
+    out[O_VISCOUS] = wacc[W_BULK]
+    out[O_COHESIVE] = wacc[W_COH] - wacc[W_ER_COH]
+    out[O_ERODED] = (wacc[W_ER_ELASTIC] + wacc[W_ER_HG] + wacc[W_ER_COH] + wacc[W_ER_KE]
+                     + wacc[W_ER_CONTACT])
+    out[O_PLASTIC] = wacc[W_PLASTIC]
+    out[O_DAMAGE] = wacc[W_DAMAGE]
+    # 7. stable step for the physical masses
+    characteristic_length(x, quads, lchar)
+    dte = np.inf
+    has_bulk = prm[P_HAS_BULK] > 0.0
+    for e in range(m):
+        if alive[e] > 0.0:
+            d = lchar[e] / c_el[e]
+            if has_bulk:
+                # Abaqus' element step with bulk viscosity: (L/c)(√(1 + ξ²) − ξ),
+                # ξ = b1 − b2² (L/c) min(0, ε̇v)
+                ev = Lv[e, 0, 0] + Lv[e, 1, 1]
+                xi = prm[P_BULK_Q1] - prm[P_BULK_Q2] ** 2 * d * min(0.0, ev)
+                d *= math.sqrt(1.0 + xi * xi) - xi
+            if d < dte:
+                dte = d
+    dtc = prm[P_DT_COH]
+    dts = 1.0 / math.sqrt(1.0 / (dte * dte) + 1.0 / (dtc * dtc)) if dtc < np.inf else dte
+    if dts < out[O_DT]:
+        out[O_DT] = dts
+
+
+@njit(cache=True)
+def book_frozen_contact(E, data):
+    """A node frozen in this step while touching the tool leaves contact (active = 0): the
+    energy in its contact springs (½ k p² + |f_t|²/(2 k_t), the engine's penalty_J formula,
+    k = c m/dt²) leaves the engine's sum; book it as eroded. Called between fem_rhs and
+    finish_step (pen and ft still hold the last contact pass)."""
+    frozen_now = data[_I_FROZEN_NOW]
+    wacc = data[_I_WACC]
+    m, ft, pen, par, sc, out = E[3], E[9], E[11], E[21], E[22], E[24]
+    dt = sc[S_DT]
+    c = par[P_PEN_C]
+    ktr = par[P_KT_RATIO]
+    for i in range(frozen_now.shape[0]):
+        if frozen_now[i]:
+            frozen_now[i] = 0
+            if pen[i] > 0.0:
+                k = c * m[i] / (dt * dt)
+                e = 0.5 * k * pen[i] * pen[i]
+                if ktr > 0.0:
+                    e += 0.5 * (ft[i, 0] * ft[i, 0] + ft[i, 1] * ft[i, 1]) / (ktr * k)
+                wacc[W_ER_CONTACT] += e
+                out[O_ERODED] += e
+
+
+@njit(cache=True)
+def run_block(E, data, n_steps, hist):
+    """The FEM block loop (docs/engine.md): one force evaluation per step."""
+    x, v, f, active, sc, isc, out = E[0], E[1], E[2], E[6], E[22], E[23], E[24]
+    if isc[I_STARTED] == 0:
+        start_prepare(E)
+        fem_rhs(x, v, f, active, isc[I_STEP], sc[S_TIME], sc[S_DT], out, data)
+        start_finish(E, hist)
+    done = 0
+    while done < n_steps and not should_stop(E):
+        begin_step(E)
+        fem_rhs(x, v, f, active, isc[I_STEP], sc[S_TIME], sc[S_DT], out, data)
+        book_frozen_contact(E, data)
+        finish_step(E, hist)
+        done += 1
+    return done
+
+
+@njit(cache=True)
+def von_mises_2d(stress, out):
+    """von Mises stress of Voigt (m, 6) tensors (tensor shear), Pa."""
+    for i in range(stress.shape[0]):
+        s0 = stress[i, 0]
+        s1 = stress[i, 1]
+        s2 = stress[i, 2]
+        t3 = stress[i, 3]
+        t4 = stress[i, 4]
+        t5 = stress[i, 5]
+        out[i] = math.sqrt(0.5 * ((s0 - s1) ** 2 + (s1 - s2) ** 2 + (s2 - s0) ** 2)
+                           + 3.0 * (t3 * t3 + t4 * t4 + t5 * t5))

@@ -1,0 +1,175 @@
+"""Short FEM cutting runs end to end (issue 6): the whole 2D FEM step on the shared engine.
+
+A tiny workpiece (depth of cut 4 µm, 3 µm of cut, 8 µm micro zone at a 1 µm seed, 5 µm of
+EHM below: ~140 quads, a few dozen cohesive elements, ~6000 steps), at θ = 0° and 90°: the
+fibre-conforming micro zone tied to its EHM zone, cohesive interfaces, element deletion by
+the shared kernels' criteria, the rigid tool through the engine. Checked: no NaN, the run
+reaches its end, penetration below half a seed, Fc > 0 wherever the tool touches, the energy
+residual (eroded energy included) below 5 % of the tool's external work, hourglass energy
+reported against internal, an element removed at the step its criterion fires with its
+cohesive neighbours failed by connectivity and its lone nodes frozen out of contact, the
+same history on 1 and 2 threads, and a result file with the FE connectivity.
+
+About 3 s per run once Numba's cache is warm (the first compile of the FEM step takes ~2 min
+on the loaded 2-core machine).
+"""
+
+import h5py
+import numba
+import numpy as np
+import pytest
+
+from cfrpcut.config import validate_case
+from cfrpcut.engine import layout as L
+from cfrpcut.engine.driver import run
+from cfrpcut.fem import step as S
+from cfrpcut.fem.method import build_model
+
+SEED_UM = 1.0
+
+
+def small_case(theta, n_frames=0):
+    return validate_case({
+        "version": 1, "name": f"femsmall{int(theta)}", "dimension": 2,
+        "cut": {"depth_um": 4.0, "length_um": 3.0, "start_gap_um": 0.2, "ramp_um": 0.5},
+        "workpiece": {"fibre_orientation_deg": theta, "micro_zone_depth_um": 8.0,
+                      "ehm_depth_um": 5.0, "ahead_um": 8.0},
+        "method": {"kind": "fem", "seed_um": SEED_UM},
+        "output": {"history_interval_steps": 10, "n_frames": n_frames},
+    })
+
+
+def run_small(theta, threads=None):
+    model = build_model(small_case(theta))
+    st = model.state
+    old = numba.get_num_threads()
+    if threads is not None:
+        numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
+    try:
+        run(st, S.run_block, t_end=model.t_end)
+    finally:
+        numba.set_num_threads(old)
+    return model, st.history_dict()
+
+
+@pytest.fixture(scope="module", params=[0.0, 90.0])
+def cut(request):
+    return request.param, *run_small(request.param)
+
+
+def test_small_and_runs_to_the_end_without_nan(cut):
+    theta, model, h = cut
+    st = model.state
+    d = st.method
+    assert d["quads"].shape[0] < 1000 and d["cnodes"].shape[0] > 0
+    assert st.time >= model.t_end
+    assert all(np.all(np.isfinite(v)) for v in h.values())
+    assert np.all(np.isfinite(st.x)) and np.all(np.isfinite(st.v))
+    assert np.all(np.isfinite(d["stress"]))
+
+
+def test_penetration_below_half_a_seed(cut):
+    theta, model, h = cut
+    assert np.max(h["max_penetration_m"]) < 0.5 * SEED_UM * 1e-6
+
+
+def test_cutting_force_positive_in_contact(cut):
+    """Fc = −F·x (DESIGN.md) must be positive wherever the tool touches the workpiece (the
+    material resists the tool's advance), and the tool must touch it for a good part of the run."""
+    theta, model, h = cut
+    c = h["n_contact"] > 0
+    assert np.count_nonzero(c) > 0.3 * c.size
+    assert np.all(h["Fc_N"][c] > 0.0)
+    assert np.all(h["Fc_N"][~c] == 0.0)
+    print(f"theta={theta}: Fc mean in contact {np.mean(h['Fc_N'][c]) * 1e-3:.3f} N/mm, "
+          f"Ft mean {np.mean(h['Ft_N'][c]) * 1e-3:.3f} N/mm")
+
+
+def test_energy_residual_and_hourglass(cut):
+    """Every term is computed on its own (element, hourglass, bulk-viscosity, cohesive work,
+    eroded energy per deleted element / frozen node, the engine's contact terms); the issue's
+    bound on the residual is 5 % of the tool's external work, over the whole history."""
+    theta, model, h = cut
+    w = h["external_tool_J"][-1] - h["external_tool_J"][0]
+    assert w > 0.0
+    ratio = np.max(np.abs(h["residual_J"])) / w
+    hg = h["hourglass_J"][-1] / h["internal_J"][-1]
+    print(f"theta={theta}: |residual|max / tool work = {ratio:.2e}; hourglass / internal = {hg:.3f}; "
+          f"eroded / tool work = {h['eroded_J'][-1] / w:.3f}; viscous / tool work = {h['viscous_J'][-1] / w:.3f}")
+    assert ratio < 0.05
+    assert h["eroded_J"][-1] > 0.0                 # elements were deleted and booked
+    assert np.all(h["hourglass_J"] >= -1e-12 * w)  # a potential plus a dissipation: never < 0
+
+
+def _step_until_deletion(theta, max_steps=6000):
+    model = build_model(small_case(theta))
+    st = model.state
+    d = st.method
+    run(st, S.run_block, n_steps=1, block_steps=1)
+    while d["ist"][S.I_DELETED] == 0 and st.step < max_steps:
+        # after every step no live element may carry its criterion's flag: removal is at that step
+        flag = np.where(d["phase"] == 0, d["mstate"][:, 3] > 0.5, d["fstate"][:, 1] > 0.5)
+        assert not np.any(flag & (d["alive"] > 0.0))
+        run(st, S.run_block, n_steps=1, block_steps=1)
+    return model
+
+
+@pytest.mark.parametrize("theta", [90.0])
+def test_element_removed_at_its_step_and_cohesive_neighbours_fail(theta):
+    model = _step_until_deletion(theta)
+    st = model.state
+    d = st.method
+    assert d["ist"][S.I_DELETED] > 0, "no element reached its criterion in the short cut"
+    assert d["ist"][S.I_LAST_DELETE_STEP] == st.step          # removed in the step it fired
+    dead = d["alive"] <= 0.0
+    flag = np.where(d["phase"] == 0, d["mstate"][:, 3] > 0.5, d["fstate"][:, 1] > 0.5)
+    assert np.array_equal(dead, flag)                          # exactly the flagged ones
+    assert np.all(d["stress"][dead] == 0.0) and np.all(d["fe_s"][dead] == 0.0)
+    # cohesive neighbours: failed iff one of their bulk elements is gone
+    cb = d["cbulk"]
+    touches_dead = dead[cb[:, 0]] | dead[cb[:, 1]]
+    assert np.array_equal(d["calive"] <= 0.0, touches_dead)
+    assert np.all(d["fc"][touches_dead] == 0.0)
+    # nodes without a live element: out of contact, at rest
+    lone = ~d["node_live"]
+    assert np.all(st.active[lone] == 0) and np.all(st.v[lone] == 0.0)
+    print(f"theta={theta}: first deletion at step {st.step}: {int(dead.sum())} element(s), "
+          f"{int(touches_dead.sum())} cohesive failed by connectivity, {int(lone.sum())} node(s) frozen")
+
+
+def test_same_history_on_one_and_two_threads():
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("needs 2 threads")
+    _, h1 = run_small(90.0, threads=1)
+    _, h2 = run_small(90.0, threads=2)
+    for k in h1:
+        assert np.array_equal(h1[k], h2[k]), k
+
+
+def test_run_fem_writes_history_frames_summary(tmp_path):
+    from cfrpcut.config import case_to_yaml
+    from cfrpcut.fem.method import run_fem
+    from cfrpcut.results import hdf5
+    from cfrpcut.results.xdmf import write_xdmf
+    case = small_case(90.0, n_frames=3)
+    path = tmp_path / "fem.h5"
+    with hdf5.ResultWriter(path, config_yaml=case_to_yaml(case), provenance={"host": "test"}) as w:
+        summary = run_fem(case, w)
+    assert summary["n_steps"] > 1000 and summary["energy_residual_ratio"] < 0.05
+    with h5py.File(path, "r") as f:
+        hist = f["history"]
+        for name in ("Fc_N_per_mm", "Ft_N_per_mm", "hourglass_J_per_m", "eroded_J_per_m",
+                     "internal_J_per_m", "cohesive_J_per_m", "residual_J_per_m"):
+            assert name in hist, name
+        assert np.max(hist["Fc_N_per_mm"][:]) > 0.0
+        fr = f["frames"]
+        assert len(fr) == 3
+        last = fr[sorted(fr)[-1]]
+        n = last["position_m"].shape[0]
+        m = last["elements"].shape[0]
+        assert last["elements"].shape == (m, 4) and last["element_alive"].shape == (m,)
+        assert last["von_mises_Pa"].shape == (m,) and last["eps_pl"].shape == (m,)
+        assert last["alive"].shape == (n,)
+        assert not np.all(last["element_alive"][:])          # deleted elements show
+    xp = write_xdmf(path)
+    assert "Quadrilateral" in xp.read_text()
