@@ -31,6 +31,7 @@ import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from cfrpcut.config import ConfigError
+from cfrpcut.config.loading import StrictYamlLoader, one_line
 
 __all__ = ["CampaignSpec", "Sweep", "Execution", "DaskSpec", "JobqueueSpec", "parse_campaign_text",
            "CAMPAIGN_VERSION", "LABEL_KEY"]
@@ -149,33 +150,6 @@ class CampaignSpec(_Block):
 
 
 # ------------------------------------------------------------------------------- parsing
-class _StrictLoader(yaml.SafeLoader):
-    """SafeLoader that rejects duplicate keys."""
-
-
-def _mapping(loader: _StrictLoader, node: yaml.MappingNode, deep: bool = False) -> dict:
-    loader.flatten_mapping(node)
-    out: dict[Any, Any] = {}
-    for k_node, v_node in node.value:
-        key = loader.construct_object(k_node, deep=deep)
-        try:
-            hash(key)
-        except TypeError:
-            raise ConfigError(f"line {k_node.start_mark.line + 1}: a mapping key must be a "
-                              f"plain value") from None
-        if key in out:
-            raise ConfigError(f"line {k_node.start_mark.line + 1}: duplicate key '{key}'")
-        out[key] = loader.construct_object(v_node, deep=deep)
-    return out
-
-
-_StrictLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _mapping)
-
-
-def _one_line(s: object) -> str:
-    return " ".join(str(s).split())
-
-
 def _loc(loc: tuple) -> str:
     s = ""
     for p in loc:
@@ -207,7 +181,7 @@ def _format(e: ValidationError) -> str:
         return f"{path}: required field missing{more}"
     if typ == "value_error":
         # our validators' messages start with the field path already
-        return _one_line(err["msg"]).removeprefix("Value error, ") + more
+        return one_line(err["msg"]).removeprefix("Value error, ") + more
     if path == "version" and typ == "literal_error":
         return f"version = {err.get('input')!r}: this program reads campaign version " \
                f"{CAMPAIGN_VERSION} only{more}"
@@ -216,8 +190,8 @@ def _format(e: ValidationError) -> str:
                f"'-' and must start with a letter or digit{more}"
     if path == "base" and typ in ("string_type", "dict_type"):
         return f"base: must be a case file path or an inline case mapping{more}"
-    return f"{path or 'the campaign'} = {_one_line(repr(err.get('input')))[:60]}: " \
-           f"{_one_line(err['msg']).lower()}{more}"
+    return f"{path or 'the campaign'} = {one_line(repr(err.get('input')))[:60]}: " \
+           f"{one_line(err['msg']).lower()}{more}"
 
 
 def _model_at(loc: tuple) -> type[BaseModel] | None:
@@ -234,16 +208,16 @@ def _model_at(loc: tuple) -> type[BaseModel] | None:
 def parse_campaign_text(text: str, source: str = "<campaign>") -> CampaignSpec:
     """YAML text -> validated CampaignSpec; ConfigError('SOURCE: one line') on any error."""
     try:
-        doc = yaml.load(text, Loader=_StrictLoader)  # noqa: S506 (a SafeLoader subclass)
+        doc = yaml.load(text, Loader=StrictYamlLoader)  # noqa: S506 (a SafeLoader subclass)
     except ConfigError as e:
         raise ConfigError(f"{source}: {e}") from None
     except yaml.MarkedYAMLError as e:
         mark = e.problem_mark or e.context_mark
         where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "?"
         raise ConfigError(f"{source}: YAML syntax error at {where}: "
-                          f"{_one_line(e.problem or e.context or 'invalid YAML')}") from None
+                          f"{one_line(e.problem or e.context or 'invalid YAML')}") from None
     except yaml.YAMLError as e:
-        raise ConfigError(f"{source}: YAML error: {_one_line(e)}") from None
+        raise ConfigError(f"{source}: YAML error: {one_line(e)}") from None
     if doc is None:
         raise ConfigError(f"{source}: the file is empty; a campaign is a mapping with version, "
                           f"name, base and sweep (see docs/campaigns.md)")

@@ -37,11 +37,11 @@ class ConfigError(ValueError):
 
 
 # ------------------------------------------------------------------------------------- YAML
-class _StrictLoader(yaml.SafeLoader):
+class StrictYamlLoader(yaml.SafeLoader):
     """SafeLoader that rejects duplicate keys (PyYAML silently keeps the last one)."""
 
 
-def _construct_mapping(loader: _StrictLoader, node: yaml.MappingNode, deep: bool = False):
+def _construct_mapping(loader: StrictYamlLoader, node: yaml.MappingNode, deep: bool = False):
     loader.flatten_mapping(node)
     out: dict[Any, Any] = {}
     for key_node, value_node in node.value:
@@ -57,26 +57,27 @@ def _construct_mapping(loader: _StrictLoader, node: yaml.MappingNode, deep: bool
     return out
 
 
-_StrictLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
+StrictYamlLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
 
 
-def _one_line(text: str) -> str:
+def one_line(text: object) -> str:
+    """Collapse any text to one line (messages are one line)."""
     return " ".join(str(text).split())
 
 
 def parse_yaml_text(text: str, source: str = "<text>") -> dict[str, Any]:
     """Parse a case document; it must be a non-empty mapping."""
     try:
-        doc = yaml.load(text, Loader=_StrictLoader)  # noqa: S506 (a SafeLoader subclass)
+        doc = yaml.load(text, Loader=StrictYamlLoader)  # noqa: S506 (a SafeLoader subclass)
     except ConfigError as e:
         raise ConfigError(f"{source}: {e}") from None
     except yaml.MarkedYAMLError as e:
         mark = e.problem_mark or e.context_mark
         where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "?"
-        what = _one_line(e.problem or e.context or "invalid YAML")
+        what = one_line(e.problem or e.context or "invalid YAML")
         raise ConfigError(f"{source}: YAML syntax error at {where}: {what}") from None
     except yaml.YAMLError as e:
-        raise ConfigError(f"{source}: YAML error: {_one_line(e)}") from None
+        raise ConfigError(f"{source}: YAML error: {one_line(e)}") from None
     if doc is None:
         raise ConfigError(f"{source}: the file is empty; a case is a mapping with at least "
                           f"'version: {SCHEMA_VERSION}' (try: cfrpcut init > case.yaml)")
@@ -127,10 +128,10 @@ def parse_set_options(items: Iterable[str]) -> list[tuple[str, Any]]:
         if not path:
             raise ConfigError(f"--set {item}: the field path is empty")
         try:
-            value = yaml.load(raw, Loader=_StrictLoader) if raw.strip() else None
+            value = yaml.load(raw, Loader=StrictYamlLoader) if raw.strip() else None
         except (yaml.YAMLError, ConfigError) as e:
             raise ConfigError(f"--set {item}: the value is not valid YAML "
-                              f"({_one_line(getattr(e, 'problem', None) or e)})") from None
+                              f"({one_line(getattr(e, 'problem', None) or e)})") from None
         out.append((path, value))
     return out
 
@@ -305,7 +306,7 @@ def _value_text(v: Any) -> str:
     elif isinstance(v, float):
         s = f"{v:g}"
     elif isinstance(v, (dict, list)):
-        s = _one_line(yaml.safe_dump(v, default_flow_style=True, width=10_000)).strip()
+        s = one_line(yaml.safe_dump(v, default_flow_style=True, width=10_000)).strip()
     else:
         s = repr(v)
     return s if len(s) <= 60 else s[:57] + "..."
@@ -315,7 +316,7 @@ def _one_error(err: dict[str, Any]) -> str:
     typ = err["type"]
     ctx = err.get("ctx") or {}
     if typ == "conflict":  # cross-field: the message names every field
-        return _one_line(err["msg"])
+        return one_line(err["msg"])
     parts, model, name = _display_loc(tuple(err["loc"]))
     path = _path_str(parts) or "the case"
     value = err.get("input")
@@ -337,7 +338,7 @@ def _one_error(err: dict[str, Any]) -> str:
         return f"{path}.kind = {_value_text(ctx.get('tag'))}: must be one of {kinds}"
     shown = f"{path} = {_value_text(value)}"
     if typ in ("greater_than", "greater_than_equal", "less_than", "less_than_equal"):
-        return f"{shown}: {_bounds_text(model, name) or _one_line(err['msg']).lower()}"
+        return f"{shown}: {_bounds_text(model, name) or one_line(err['msg']).lower()}"
     if path == "version" and typ == "literal_error":
         return f"{shown}: this program reads schema version {SCHEMA_VERSION} only"
     unit = _unit(name or "")
@@ -358,10 +359,10 @@ def _one_error(err: dict[str, Any]) -> str:
     if typ == "literal_error":
         return f"{shown}: must be one of {ctx.get('expected', '?')}"
     if typ in ("too_short", "too_long"):
-        return f"{shown}: {_one_line(err['msg']).lower()}"
+        return f"{shown}: {one_line(err['msg']).lower()}"
     if typ == "string_too_short":
         return f"{path}: must not be empty"
-    return f"{shown}: {_one_line(err['msg'])}"
+    return f"{shown}: {one_line(err['msg'])}"
 
 
 def format_validation_error(exc: ValidationError) -> str:
