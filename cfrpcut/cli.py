@@ -122,13 +122,19 @@ def run(
     out: Annotated[Optional[Path], typer.Option("--out", "-o", help="Output directory "
                                                  "(default: output.directory of the case).")] = None,
     set_: SetOption = None,
+    resume: Annotated[bool, typer.Option("--resume", help="Continue from the last checkpoint "
+                                                          "in the output directory (refused if it "
+                                                          "was written for another config).")] = False,
 ) -> None:
     """Run one case and write OUT/<name>.h5.
 
-    Today this builds the scene and writes the config, provenance and scene (no solver yet).
+    SPH 2D runs the solver; other methods write the scene only. Checkpoints are written to
+    OUT/.<name>.ckpt/ (the first within a minute of stepping); Ctrl-C or SIGTERM writes one
+    and exits 130 / 143; `--resume` continues from it (docs/checkpoints.md).
 
     Example: cfrpcut run configs/quickstart.yaml --out results --set method.spacing_um=1.5
     """
+    from cfrpcut.checkpoint import RunInterrupted
     from cfrpcut.runner import SOLVER_STATUS, RunError, run_case
 
     case = _load(config, set_)
@@ -137,10 +143,23 @@ def run(
         typer.echo(line)
     typer.echo(f"note: {SOLVER_STATUS}")
     try:
-        path = run_case(case, out_dir)
+        path = run_case(case, out_dir, resume=resume)
     except (RunError, ConfigError) as e:
         fail(str(e))
         return
+    except RunInterrupted as e:
+        import shlex
+
+        typer.echo(f"error: {e}", err=True)
+        if e.checkpoint is not None:
+            cmd = ["cfrpcut", "run", str(config)]
+            if out is not None:
+                cmd += ["--out", str(out)]
+            for item in set_ or []:
+                cmd += ["--set", item]
+            typer.echo(f"no result was written; resume with: {shlex.join(cmd + ['--resume'])}",
+                       err=True)
+        raise typer.Exit(e.exit_code) from None
     typer.echo(f"wrote {path}")
 
 
@@ -250,9 +269,6 @@ def _print_result(path: Path, res) -> None:
     Console(width=120).print(table)
 
 
-if __name__ == "__main__":  # pragma: no cover
-    app()
-
 
 # commands that live with their layer
 from cfrpcut.campaign.cli import campaign  # noqa: E402
@@ -260,3 +276,7 @@ from cfrpcut.report.cli import report  # noqa: E402
 
 app.command("campaign")(campaign)
 app.command("report")(report)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    app()

@@ -6,6 +6,8 @@ Dispatch by `method.kind`:
 - fem: no solver is wired in yet; the file holds /config, /provenance and /scene and
   /summary says that no solver ran.
 The environment variable CFRPCUT_SOLVER=none forces the scene-only path (fast CLI tests).
+Checkpoints, `resume`, SIGINT/SIGTERM and stale partial output: cfrpcut.checkpoint
+(docs/checkpoints.md).
 """
 
 from __future__ import annotations
@@ -57,13 +59,8 @@ _FRAME_SCALARS = 5
 _HISTORY_COLUMNS = 16
 
 
-def estimate_result_bytes(case: Case, scene) -> int:
-    """Upper estimate of the result file size from the output settings (before compression).
-
-    Nodes: micro zone area / resolution² plus the rest of the workpiece / EHM size² (3D: times
-    the strip width / resolution). Steps: (cut length + start gap) / (s·v·dt), dt from the
-    fibre's axial wave speed √(E1/ρ) and the method's CFL — the same scale as the solvers'.
-    """
+def _size_scales(case: Case, scene) -> tuple[float, float]:
+    """(nodes, steps) estimates of a run, see estimate_result_bytes."""
     res = case.resolution_um
     wp, micro = scene.workpiece, scene.micro_zone
     a_micro = micro.width * micro.height
@@ -78,16 +75,44 @@ def estimate_result_bytes(case: Case, scene) -> int:
     length = (m.h_factor * m.spacing_um) if m.kind == "sph" else m.seed_um
     dt = m.cfl * length * 1e-6 / c
     steps = (case.cut.length_um + case.cut.start_gap_um) * 1e-6 / (case.tool_speed_m_per_s * dt)
+    return n, steps
+
+
+def estimate_result_bytes(case: Case, scene) -> int:
+    """Upper estimate of the result file size from the output settings (before compression).
+
+    Nodes: micro zone area / resolution² plus the rest of the workpiece / EHM size² (3D: times
+    the strip width / resolution). Steps: (cut length + start gap) / (s·v·dt), dt from the
+    fibre's axial wave speed √(E1/ρ) and the method's CFL — the same scale as the solvers'.
+    """
+    n, steps = _size_scales(case, scene)
     value_bytes = 4 if case.output.frames_float32 else 8
     frames = case.output.n_frames * n * (2 * case.dimension + _FRAME_SCALARS) * value_bytes
     history = steps / case.output.history_interval_steps * _HISTORY_COLUMNS * 8
     return int(frames + history + 1_000_000)
 
 
-def check_free_space(out_dir: Path, needed: int) -> None:
+# bytes per node of a checkpoint's state.npz (engine + SPH arrays): 1335–1350 measured on the
+# quickstart and configs/sph-2d-0deg.yaml (docs/checkpoints.md); rounded up
+_CHECKPOINT_BYTES_PER_NODE = 1500
+
+
+def estimate_checkpoint_bytes(case: Case, scene) -> int:
+    """Upper estimate of a checkpoint (docs/checkpoints.md): the state, the whole engine
+    history (every column, float64) and a copy of the frames (in the result's dtype)."""
+    from cfrpcut.engine.layout import NHIST
+
+    n, steps = _size_scales(case, scene)
+    value_bytes = 4 if case.output.frames_float32 else 8
+    frames = case.output.n_frames * n * (2 * case.dimension + _FRAME_SCALARS) * value_bytes
+    history = steps / case.output.history_interval_steps * NHIST * 8
+    return int(n * _CHECKPOINT_BYTES_PER_NODE + frames + history)
+
+
+def check_free_space(out_dir: Path, needed: int, what: str = "the result needs") -> None:
     free = shutil.disk_usage(out_dir).free
     if free < 2 * needed:  # the partial file and the final one never coexist, but leave room
-        raise RunError(f"{out_dir}: only {free / 1e6:.0f} MB free, the result needs about "
+        raise RunError(f"{out_dir}: only {free / 1e6:.0f} MB free, {what} about "
                        f"{needed / 1e6:.0f} MB (output.n_frames, output.history_interval_steps)")
 
 
@@ -126,7 +151,12 @@ def _progress_bar(case: Case, enabled: bool):
     return bar()
 
 
-def _run_sph(case: Case, d: Path, scene, t0: float) -> Path:
+def _say(message: str) -> None:
+    """Messages of a run about its checkpoints and stale output (stdout; a campaign's log)."""
+    print(message, flush=True)
+
+
+def _run_sph(case: Case, d: Path, scene, t0: float, ck, progress=None) -> Path:
     from cfrpcut.results import hdf5, provenance
     from cfrpcut.sph.method import PROVENANCE_EHM, run_sph
 
@@ -137,20 +167,43 @@ def _run_sph(case: Case, d: Path, scene, t0: float) -> Path:
     try:
         with hdf5.ResultWriter(path, config_yaml=case_to_yaml(case), provenance=prov, scene=scene,
                                frame_dtype=np.float32 if case.output.frames_float32 else None) as w:
-            with _progress_bar(case, case.runtime.progress) as cb:
-                summary = run_sph(case, w, progress=cb, scene=scene)
+            with _progress_bar(case, case.runtime.progress and progress is None) as bar:
+                cb = _both(bar, progress)
+                summary = run_sph(case, ck.wrap(w), progress=cb, scene=scene, checkpoint=ck)
+                if ck.resume_meta is not None:
+                    w.update_provenance(resumed_from_step=int(ck.resume_meta["step"]))
     except hdf5.ResultFileError as e:
         raise RunError(str(e)) from None
     except OSError as e:
         raise RunError(f"{path}: cannot write the result ({e.strerror or e})") from None
+    ck.discard()  # the result is in place (complete or with its health failure): not needed
     if "health_failure" in summary:
         raise RunError(f"sph: {summary['health_failure']}; the result up to that step is in {path}")
     return path
 
 
-def run_case(case: Case, out_dir: str | Path) -> Path:
+def _both(a, b):
+    if a is None or b is None:
+        return a if b is None else b
+
+    def cb(frac, state):
+        a(frac, state)
+        b(frac, state)
+    return cb
+
+
+def run_case(case: Case, out_dir: str | Path, *, resume: bool = False, progress=None) -> Path:
     """Build the scene of `case`, run its solver (SPH 2D; others: scene only) and write
-    `out_dir/<name>.h5`; return the file's path."""
+    `out_dir/<name>.h5`; return the file's path.
+
+    Stale output of an interrupted or killed run (`.NAME.h5.partial`, the checkpoint
+    `.NAME.ckpt/`) is detected and reported: resume=True continues from the checkpoint
+    ("resumed from step N"; refused with RunError for another config), otherwise the run
+    restarts from step 0 and removes it (cfrpcut.checkpoint, docs/checkpoints.md).
+    progress(fraction, state) is called after every block (replaces the progress bar).
+    SIGINT/SIGTERM while stepping write a checkpoint and raise
+    `cfrpcut.checkpoint.RunInterrupted` (a KeyboardInterrupt); nothing under the final name."""
+    from cfrpcut import checkpoint as C
     from cfrpcut.results import hdf5, provenance
     from cfrpcut.scene.zones import build_scene
 
@@ -160,13 +213,28 @@ def run_case(case: Case, out_dir: str | Path) -> Path:
         scene = build_scene(case)
     except ValueError as e:  # a geometric impossibility the schema did not catch; names fields
         raise RunError(f"scene: {e}") from None
-    check_free_space(d, estimate_result_bytes(case, scene))
+    path = result_path(case, d)
+    try:
+        resume_meta = C.clean_stale(case, d, path, hdf5.partial_path(path), resume, _say)
+    except C.CheckpointError as e:
+        raise RunError(str(e)) from None
+    if _solver_for(case) == "sph":  # the result and its checkpoint (removed at the end)
+        check_free_space(d, estimate_result_bytes(case, scene) + estimate_checkpoint_bytes(case, scene),
+                         "the result and its checkpoint need")
+    else:
+        check_free_space(d, estimate_result_bytes(case, scene))
     if _solver_for(case) == "sph":
         from cfrpcut.engine.driver import HealthError
         try:
-            return _run_sph(case, d, scene, t0)
+            ck = C.Checkpointer(case, d, resume_meta=resume_meta, say=_say)
+            with ck.signals():
+                return _run_sph(case, d, scene, t0, ck, progress)
         except HealthError as e:
             raise RunError(f"sph: {e.diagnosis}") from None
+        except C.CheckpointError as e:
+            raise RunError(str(e)) from None
+    if resume_meta is not None:
+        _say("--resume: this method has no checkpoints; starting from the beginning")
     summary = {
         "solver": SCENE_ONLY_STATUS,
         "complete_physics": False,

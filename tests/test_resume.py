@@ -1,0 +1,245 @@
+"""Issue 8 "nothing lost" for single runs: checkpoints, --resume, SIGINT/SIGTERM, SIGKILL.
+
+Real `python -m cfrpcut.cli run` subprocesses on a very small SPH case (the quickstart with a
+4 µm cut, 646 particles, ~4600 steps, a few seconds). Checkpoints every 300 steps
+(CFRPCUT_CHECKPOINT_STEPS) so that the first one exists long before the run ends. The
+comparisons are exact (bit for bit): the engine's arithmetic does not depend on where blocks
+end (docs/engine.md), so any difference means state, history or frames were lost or mixed.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+CONFIG = ROOT / "configs" / "quickstart.yaml"
+SETS = ["--set", "cut.length_um=4", "--set", "output.n_frames=3", "--set", "runtime.progress=false"]
+NAME = "quickstart"
+TIMEOUT_S = 600  # generous: a cold Numba cache compiles the SPH kernels first (about 2 min)
+
+
+def _env(**extra) -> dict:
+    env = dict(os.environ, NUMBA_NUM_THREADS="1", PYTHONUNBUFFERED="1")
+    env.pop("CFRPCUT_SOLVER", None)
+    env.pop("CFRPCUT_CHECKPOINT_SECONDS", None)
+    env.pop("CFRPCUT_CHECKPOINT_STEPS", None)
+    env.update(extra)
+    return env
+
+
+def _cmd(out: Path, *more: str) -> list[str]:
+    return [sys.executable, "-m", "cfrpcut.cli", "run", str(CONFIG), "--out", str(out), *SETS, *more]
+
+
+def _run(out: Path, *more: str, **env) -> subprocess.CompletedProcess:
+    return subprocess.run(_cmd(out, *more), capture_output=True, text=True, cwd=ROOT,
+                          env=_env(**env), timeout=TIMEOUT_S)
+
+
+def _ckdir(out: Path) -> Path:
+    return out / f".{NAME}.ckpt"
+
+
+def _start_and_wait_for_checkpoint(out: Path) -> subprocess.Popen:
+    """Start a run checkpointing every 300 steps; return once its first checkpoint exists."""
+    p = subprocess.Popen(_cmd(out), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         cwd=ROOT, env=_env(CFRPCUT_CHECKPOINT_STEPS="300"))
+    deadline = time.monotonic() + TIMEOUT_S
+    while not (_ckdir(out) / "checkpoint.json").exists():
+        if p.poll() is not None:
+            out_, err = p.communicate()
+            pytest.fail(f"the run ended (rc {p.returncode}) before its first checkpoint:\n{out_}\n{err}")
+        if time.monotonic() > deadline:
+            p.kill()
+            pytest.fail("no checkpoint within the time limit")
+        time.sleep(0.02)
+    return p
+
+
+def _history(path: Path) -> dict:
+    with h5py.File(path, "r") as f:
+        return {k: f["history"][k][()] for k in f["history"]}
+
+
+def _frames(path: Path) -> dict:
+    with h5py.File(path, "r") as f:
+        return {(g, k): f["frames"][g][k][()] for g in f["frames"] for k in f["frames"][g]}
+
+
+def _assert_same_result(a: Path, b: Path) -> None:
+    ha, hb = _history(a), _history(b)
+    assert sorted(ha) == sorted(hb)
+    assert ha["step"].size > 100
+    for k in ha:  # bit for bit: no tolerance (see the module docstring)
+        assert ha[k].shape == hb[k].shape and np.array_equal(ha[k], hb[k], equal_nan=True), k
+    fa, fb = _frames(a), _frames(b)
+    assert sorted(fa) == sorted(fb) and len({g for g, _ in fa}) == 3
+    for k in fa:
+        assert np.array_equal(fa[k], fb[k], equal_nan=True), k
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory) -> Path:
+    """An uninterrupted run (default schedule: no checkpoint within its few seconds)."""
+    out = tmp_path_factory.mktemp("reference")
+    r = _run(out)
+    assert r.returncode == 0, r.stderr
+    assert not _ckdir(out).exists()  # a completed run leaves no checkpoint behind
+    return out / f"{NAME}.h5"
+
+
+@pytest.fixture(scope="module")
+def killed(tmp_path_factory) -> Path:
+    """A run killed with SIGKILL right after its first checkpoint."""
+    out = tmp_path_factory.mktemp("killed")
+    p = _start_and_wait_for_checkpoint(out)
+    p.send_signal(signal.SIGKILL)
+    p.communicate(timeout=60)
+    assert p.returncode == -signal.SIGKILL
+    assert not (out / f"{NAME}.h5").exists()
+    assert (out / f".{NAME}.h5.partial").exists()  # what a killed run leaves
+    return out
+
+
+def test_sigkill_then_resume_is_bit_identical(reference, killed, tmp_path):
+    out = tmp_path / "resumed"
+    shutil.copytree(killed, out)
+    meta = json.loads((_ckdir(out) / "checkpoint.json").read_text())
+    r = _run(out, "--resume")
+    assert r.returncode == 0, r.stderr
+    m = re.search(r"resumed from step (\d+)", r.stdout)
+    assert m and int(m.group(1)) > 0, r.stdout
+    assert int(m.group(1)) == meta["step"]
+    assert "stale partial result" in r.stdout  # the killed run's .partial, reported and removed
+    _assert_same_result(reference, out / f"{NAME}.h5")
+    with h5py.File(out / f"{NAME}.h5", "r") as f:
+        assert f.attrs["complete"]
+        assert int(f["provenance"].attrs["resumed_from_step"]) == meta["step"]
+    assert sorted(p.name for p in out.iterdir()) == [f"{NAME}.h5"]  # no partial, no checkpoint
+
+
+def test_stale_output_without_resume_restarts_cleanly(reference, killed, tmp_path):
+    out = tmp_path / "restarted"
+    shutil.copytree(killed, out)
+    r = _run(out)
+    assert r.returncode == 0, r.stderr
+    assert re.search(r"stale partial result .*\.quickstart\.h5\.partial.*removed", r.stdout), r.stdout
+    assert re.search(r"found a checkpoint at step \d+ .*restarting from step 0", r.stdout), r.stdout
+    assert "resumed from" not in r.stdout
+    _assert_same_result(reference, out / f"{NAME}.h5")  # a clean restart, nothing mixed in
+    assert sorted(p.name for p in out.iterdir()) == [f"{NAME}.h5"]
+
+
+@pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_signal_writes_checkpoint_and_resume_hint(tmp_path, sig, code):
+    out = tmp_path / "interrupted"
+    p = _start_and_wait_for_checkpoint(out)
+    first = json.loads((_ckdir(out) / "checkpoint.json").read_text())["step"]
+    p.send_signal(sig)
+    stdout, stderr = p.communicate(timeout=120)
+    assert p.returncode == code, stderr
+    assert not (out / f"{NAME}.h5").exists() and not (out / f".{NAME}.h5.partial").exists()
+    meta = json.loads((_ckdir(out) / "checkpoint.json").read_text())
+    assert meta["step"] > first  # the signal wrote a fresh checkpoint, later than the first
+    assert f"interrupted by {signal.Signals(sig).name}: checkpoint at step {meta['step']}" in stderr
+    assert "resume with: cfrpcut run" in stderr and stderr.rstrip().endswith("--resume")
+    assert "--set cut.length_um=4" in stderr  # the hint repeats the overrides
+    assert "Traceback" not in stderr
+
+    if sig == signal.SIGINT:
+        # --resume with another physics config is refused: one line, exit 2, nothing touched
+        before = sorted(x.name for x in _ckdir(out).iterdir())
+        r = _run(out, "--set", "cut.length_um=5", "--resume")
+        assert r.returncode == 2
+        lines = r.stderr.strip().splitlines()
+        assert len(lines) == 1 and "different config" in lines[0] and "physics hash" in lines[0]
+        assert not (out / f"{NAME}.h5").exists()
+        assert sorted(x.name for x in _ckdir(out).iterdir()) == before
+        # other output settings than the checkpoint's: refused, naming the field
+        r = _run(out, "--set", "output.history_interval_steps=20", "--resume")
+        assert r.returncode == 2 and "output.history_interval_steps" in r.stderr
+        assert len(r.stderr.strip().splitlines()) == 1
+
+
+def test_resume_without_checkpoint_starts_at_step_zero(tmp_path):
+    # the scene-only path (fast): --resume with nothing to resume says so and runs
+    r = _run(tmp_path, "--resume", CFRPCUT_SOLVER="none")
+    assert r.returncode == 0, r.stderr
+    assert "no checkpoint" in r.stdout and "starting from step 0" in r.stdout
+    assert (tmp_path / f"{NAME}.h5").exists()
+
+
+def test_run_case_resume_keyword_and_progress(reference, killed, tmp_path, capsys):
+    """The library path a campaign uses: run_case(..., resume=True, progress=cb)."""
+    from cfrpcut.config import load_case
+    from cfrpcut.runner import run_case
+
+    out = tmp_path / "library"
+    shutil.copytree(killed, out)
+    step0 = json.loads((_ckdir(out) / "checkpoint.json").read_text())["step"]
+    case = load_case(CONFIG, [s for s in SETS if s != "--set"])
+    calls = []
+    path = run_case(case, out, resume=True, progress=lambda f, st: calls.append((f, st.step)))
+    assert f"resumed from step {step0} " in capsys.readouterr().out
+    assert calls and calls[0][1] > step0 and calls[-1][0] == pytest.approx(1.0, abs=1e-3)
+    _assert_same_result(reference, path)
+
+
+def test_campaign_runner_takes_resume_and_progress():
+    from cfrpcut.campaign.executors import _takes
+    from cfrpcut.runner import run_case
+
+    assert _takes(run_case, "resume") and _takes(run_case, "progress")
+
+
+def test_checkpoint_names_are_not_results(tmp_path):
+    from cfrpcut.checkpoint import checkpoint_dir
+
+    d = checkpoint_dir(tmp_path, NAME)
+    assert d.name.startswith(".") and not d.name.endswith(".h5")
+
+
+def test_interruption_pickles_for_worker_processes():
+    import pickle
+
+    from cfrpcut.checkpoint import RunInterrupted
+
+    e = pickle.loads(pickle.dumps(RunInterrupted(signal.SIGTERM, Path("/x/.c.ckpt"), 7)))
+    assert isinstance(e, KeyboardInterrupt) and e.exit_code == 143 and e.step == 7
+
+
+def test_schedule_first_within_a_minute_then_every_interval(monkeypatch):
+    from types import SimpleNamespace
+
+    from cfrpcut import checkpoint as C
+
+    monkeypatch.delenv(C.ENV_SECONDS, raising=False)
+    monkeypatch.setenv(C.ENV_STEPS, "100")
+    case = SimpleNamespace(name=NAME)
+    ck = C.Checkpointer(case, "/nonexistent")
+    clock = [1000.0]
+    monkeypatch.setattr(C.time, "perf_counter", lambda: clock[0])
+    ck.restore(SimpleNamespace(step=1))  # not resuming: starts the clocks
+    assert not ck.due(SimpleNamespace(step=100))      # 99 steps, 0 s
+    assert ck.due(SimpleNamespace(step=101))          # 100 steps
+    clock[0] += C.FIRST_CHECKPOINT_S - 1
+    assert not ck.due(SimpleNamespace(step=50))
+    clock[0] += 1
+    assert ck.due(SimpleNamespace(step=50))           # the first within a minute
+    ck.n_saved, ck.last_wall, ck.last_step = 1, clock[0], 50
+    clock[0] += C.FIRST_CHECKPOINT_S
+    assert not ck.due(SimpleNamespace(step=60))       # later ones: every CHECKPOINT_EVERY_S
+    clock[0] += C.CHECKPOINT_EVERY_S - C.FIRST_CHECKPOINT_S
+    assert ck.due(SimpleNamespace(step=60))
