@@ -3,8 +3,10 @@
 Dispatch by `method.kind`:
 - sph (2D): the SPH solver (`cfrpcut.sph.method.run_sph`) writes /history, /frames,
   /summary and notes in /provenance that the EHM zone is SPH particles with EHM properties;
-- fem: no solver is wired in yet; the file holds /config, /provenance and /scene and
-  /summary says that no solver ran.
+- fem (2D): the FEM solver (`cfrpcut.fem.method.run_fem`) writes the same, with the element
+  connectivity and status in the frames;
+- 3D: no solver yet; the file holds /config, /provenance and /scene and /summary says that
+  no solver ran.
 The environment variable CFRPCUT_SOLVER=none forces the scene-only path (fast CLI tests).
 Checkpoints, `resume`, SIGINT/SIGTERM and stale partial output: cfrpcut.checkpoint
 (docs/checkpoints.md).
@@ -22,7 +24,7 @@ import numpy as np
 
 from cfrpcut.config import Case, case_to_yaml
 
-SOLVER_STATUS = ("sph (2D): the SPH solver runs; fem: scene only, no solver is wired in yet "
+SOLVER_STATUS = ("2D: the SPH and FEM solvers run; 3D: scene only, no solver yet "
                  "(CFRPCUT_SOLVER=none: scene only for every method)")
 SCENE_ONLY_STATUS = "scene only: no solver is wired in yet for this method"
 
@@ -119,8 +121,8 @@ def check_free_space(out_dir: Path, needed: int, what: str = "the result needs")
 def _solver_for(case: Case) -> str:
     if os.environ.get("CFRPCUT_SOLVER", "").lower() == "none":
         return "none"
-    if case.method.kind == "sph" and case.dimension == 2:
-        return "sph"
+    if case.dimension == 2:
+        return case.method.kind  # "sph" or "fem"
     return "none"
 
 
@@ -141,7 +143,7 @@ def _progress_bar(case: Case, enabled: bool):
         from cfrpcut.engine.layout import S_TOOL_X, S_TOOL_X0
         with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.fields[info]}"),
                       TimeElapsedColumn(), TimeRemainingColumn(), transient=False) as p:
-            task = p.add_task(f"sph {case.name}", total=1.0, info="")
+            task = p.add_task(f"{case.method.kind} {case.name}", total=1.0, info="")
 
             def cb(frac, state):
                 done_um = (float(state.sc[S_TOOL_X]) - float(state.sc[S_TOOL_X0])) * 1e6
@@ -156,11 +158,16 @@ def _say(message: str) -> None:
     print(message, flush=True)
 
 
-def _run_sph(case: Case, d: Path, scene, t0: float, ck, progress=None) -> Path:
+def _run_solver(kind: str, case: Case, d: Path, scene, t0: float, ck, progress=None) -> Path:
     from cfrpcut.results import hdf5, provenance
-    from cfrpcut.sph.method import PROVENANCE_EHM, run_sph
+    if kind == "sph":
+        from cfrpcut.sph.method import PROVENANCE_EHM
+        from cfrpcut.sph.method import run_sph as run_method
+    else:
+        from cfrpcut.fem.method import PROVENANCE_EHM
+        from cfrpcut.fem.method import run_fem as run_method
 
-    prov = provenance.collect(subcommand="run", case_name=case.name, solver="sph (2D)",
+    prov = provenance.collect(subcommand="run", case_name=case.name, solver=f"{kind} (2D)",
                               ehm_zone=PROVENANCE_EHM,
                               threads=int(os.environ.get("NUMBA_NUM_THREADS", "0") or 0))
     path = result_path(case, d)
@@ -169,7 +176,7 @@ def _run_sph(case: Case, d: Path, scene, t0: float, ck, progress=None) -> Path:
                                frame_dtype=np.float32 if case.output.frames_float32 else None) as w:
             with _progress_bar(case, case.runtime.progress and progress is None) as bar:
                 cb = _both(bar, progress)
-                summary = run_sph(case, ck.wrap(w), progress=cb, scene=scene, checkpoint=ck)
+                summary = run_method(case, ck.wrap(w), progress=cb, scene=scene, checkpoint=ck)
                 if ck.resume_meta is not None:
                     w.update_provenance(resumed_from_step=int(ck.resume_meta["step"]))
     except hdf5.ResultFileError as e:
@@ -178,7 +185,7 @@ def _run_sph(case: Case, d: Path, scene, t0: float, ck, progress=None) -> Path:
         raise RunError(f"{path}: cannot write the result ({e.strerror or e})") from None
     ck.discard()  # the result is in place (complete or with its health failure): not needed
     if "health_failure" in summary:
-        raise RunError(f"sph: {summary['health_failure']}; the result up to that step is in {path}")
+        raise RunError(f"{kind}: {summary['health_failure']}; the result up to that step is in {path}")
     return path
 
 
@@ -193,7 +200,7 @@ def _both(a, b):
 
 
 def run_case(case: Case, out_dir: str | Path, *, resume: bool = False, progress=None) -> Path:
-    """Build the scene of `case`, run its solver (SPH 2D; others: scene only) and write
+    """Build the scene of `case`, run its solver (SPH or FEM in 2D; 3D: scene only) and write
     `out_dir/<name>.h5`; return the file's path.
 
     Stale output of an interrupted or killed run (`.NAME.h5.partial`, the checkpoint
@@ -218,19 +225,20 @@ def run_case(case: Case, out_dir: str | Path, *, resume: bool = False, progress=
         resume_meta = C.clean_stale(case, d, path, hdf5.partial_path(path), resume, _say)
     except C.CheckpointError as e:
         raise RunError(str(e)) from None
-    if _solver_for(case) == "sph":  # the result and its checkpoint (removed at the end)
+    kind = _solver_for(case)
+    if kind != "none":  # the result and its checkpoint (removed at the end)
         check_free_space(d, estimate_result_bytes(case, scene) + estimate_checkpoint_bytes(case, scene),
                          "the result and its checkpoint need")
     else:
         check_free_space(d, estimate_result_bytes(case, scene))
-    if _solver_for(case) == "sph":
+    if kind != "none":
         from cfrpcut.engine.driver import HealthError
         try:
             ck = C.Checkpointer(case, d, resume_meta=resume_meta, say=_say)
             with ck.signals():
-                return _run_sph(case, d, scene, t0, ck, progress)
+                return _run_solver(kind, case, d, scene, t0, ck, progress)
         except HealthError as e:
-            raise RunError(f"sph: {e.diagnosis}") from None
+            raise RunError(f"{kind}: {e.diagnosis}") from None
         except C.CheckpointError as e:
             raise RunError(str(e)) from None
     if resume_meta is not None:
