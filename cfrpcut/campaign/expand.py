@@ -19,7 +19,7 @@ from typing import Any
 from cfrpcut.campaign.naming import case_dir_name, make_alias, physics_hash
 from cfrpcut.campaign.spec import LABEL_KEY, CampaignSpec, parse_campaign_text
 from cfrpcut.config import Case, ConfigError, apply_overrides, case_to_yaml, validate_case
-from cfrpcut.config.loading import read_yaml_file
+from cfrpcut.config.loading import read_text, read_yaml_file
 
 __all__ = ["ExpandedCase", "Campaign", "load_campaign", "expand", "resolved_yaml"]
 
@@ -138,16 +138,7 @@ def expand(spec: CampaignSpec, base: dict[str, Any]) -> list[ExpandedCase]:
 def load_campaign(path: str | Path) -> Campaign:
     """Read, validate and expand a campaign file; ConfigError('one line') on any error."""
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ConfigError(f"{p}: no such file") from None
-    except IsADirectoryError:
-        raise ConfigError(f"{p}: is a directory, not a campaign file") from None
-    except UnicodeDecodeError:
-        raise ConfigError(f"{p}: not a UTF-8 text file") from None
-    except OSError as e:
-        raise ConfigError(f"{p}: cannot read ({e.strerror})") from None
+    text = read_text(p, "campaign file")
     spec = parse_campaign_text(text, source=str(p))
     base = _load_base(spec, p)
     try:

@@ -27,11 +27,10 @@ from __future__ import annotations
 
 from typing import Any, Literal
 
-import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from cfrpcut.config import ConfigError
-from cfrpcut.config.loading import StrictYamlLoader, one_line
+from cfrpcut.config.loading import load_yaml, one_line
 
 __all__ = ["CampaignSpec", "Sweep", "Execution", "DaskSpec", "JobqueueSpec", "parse_campaign_text",
            "CAMPAIGN_VERSION", "LABEL_KEY"]
@@ -207,17 +206,7 @@ def _model_at(loc: tuple) -> type[BaseModel] | None:
 
 def parse_campaign_text(text: str, source: str = "<campaign>") -> CampaignSpec:
     """YAML text -> validated CampaignSpec; ConfigError('SOURCE: one line') on any error."""
-    try:
-        doc = yaml.load(text, Loader=StrictYamlLoader)  # noqa: S506 (a SafeLoader subclass)
-    except ConfigError as e:
-        raise ConfigError(f"{source}: {e}") from None
-    except yaml.MarkedYAMLError as e:
-        mark = e.problem_mark or e.context_mark
-        where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "?"
-        raise ConfigError(f"{source}: YAML syntax error at {where}: "
-                          f"{one_line(e.problem or e.context or 'invalid YAML')}") from None
-    except yaml.YAMLError as e:
-        raise ConfigError(f"{source}: YAML error: {one_line(e)}") from None
+    doc = load_yaml(text, source)
     if doc is None:
         raise ConfigError(f"{source}: the file is empty; a campaign is a mapping with version, "
                           f"name, base and sweep (see docs/campaigns.md)")

@@ -65,10 +65,10 @@ def one_line(text: object) -> str:
     return " ".join(str(text).split())
 
 
-def parse_yaml_text(text: str, source: str = "<text>") -> dict[str, Any]:
-    """Parse a case document; it must be a non-empty mapping."""
+def load_yaml(text: str, source: str) -> Any:
+    """Strict YAML (duplicate keys rejected) with one-line errors naming the source and line."""
     try:
-        doc = yaml.load(text, Loader=StrictYamlLoader)  # noqa: S506 (a SafeLoader subclass)
+        return yaml.load(text, Loader=StrictYamlLoader)  # noqa: S506 (a SafeLoader subclass)
     except ConfigError as e:
         raise ConfigError(f"{source}: {e}") from None
     except yaml.MarkedYAMLError as e:
@@ -78,6 +78,26 @@ def parse_yaml_text(text: str, source: str = "<text>") -> dict[str, Any]:
         raise ConfigError(f"{source}: YAML syntax error at {where}: {what}") from None
     except yaml.YAMLError as e:
         raise ConfigError(f"{source}: YAML error: {one_line(e)}") from None
+
+
+def read_text(path: str | Path, what: str = "case file") -> str:
+    """A UTF-8 text file, or a one-line ConfigError saying why it cannot be read."""
+    p = Path(path)
+    try:
+        return p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ConfigError(f"{p}: no such file") from None
+    except IsADirectoryError:
+        raise ConfigError(f"{p}: is a directory, not a {what}") from None
+    except UnicodeDecodeError:
+        raise ConfigError(f"{p}: not a UTF-8 text file") from None
+    except OSError as e:
+        raise ConfigError(f"{p}: cannot read ({e.strerror})") from None
+
+
+def parse_yaml_text(text: str, source: str = "<text>") -> dict[str, Any]:
+    """Parse a case document; it must be a non-empty mapping."""
+    doc = load_yaml(text, source)
     if doc is None:
         raise ConfigError(f"{source}: the file is empty; a case is a mapping with at least "
                           f"'version: {SCHEMA_VERSION}' (try: cfrpcut init > case.yaml)")
@@ -88,18 +108,7 @@ def parse_yaml_text(text: str, source: str = "<text>") -> dict[str, Any]:
 
 
 def read_yaml_file(path: str | Path) -> dict[str, Any]:
-    p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ConfigError(f"{p}: no such file") from None
-    except IsADirectoryError:
-        raise ConfigError(f"{p}: is a directory, not a case file") from None
-    except UnicodeDecodeError:
-        raise ConfigError(f"{p}: not a UTF-8 text file") from None
-    except OSError as e:
-        raise ConfigError(f"{p}: cannot read ({e.strerror})") from None
-    return parse_yaml_text(text, source=str(p))
+    return parse_yaml_text(read_text(path), source=str(path))
 
 
 def _kind(v: Any) -> str:
