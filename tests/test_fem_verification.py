@@ -1,0 +1,193 @@
+"""Verification of the whole explicit FEM step (issue 6): the isotropic elastic cantilever.
+
+A matrix-only beam (plane strain, L/h = 20, 8 elements through the thickness, 2:1 elements
+along the axis) clamped at its root (both DOFs of every root node fixed) is bent by a slow
+prescribed tip displacement: every tip-section node moves in y along a cycloidal ramp
+δ(t) = δ_max (t/T − sin(2πt/T)/2π) (zero velocity and acceleration at both ends), x free, so
+the tip section carries a shear load and rotates freely — the cantilever under a tip load P.
+The step is `fem.step.run_block` on the shared engine with the model arrays of
+`fem.method.method_arrays` (the same builder `build_model` uses), hourglass stiffness and
+bulk viscosity at the config defaults. Plasticity is off: the matrix yield stress is set to
+1e5 MPa (the peak bending stress here is ~0.3 % of the real 74.7 MPa yield anyway) and the
+test checks that no plastic strain appeared.
+
+Closed form: Euler–Bernoulli, δ = P L³ / (3 E' I), E' = E/(1 − ν²) (plane strain), I = h³/12
+per unit width; P = the measured tip reaction. Tolerances:
+* 3 % (the issue's): the static solve with the same element (tests/test_fem_quad.py) gives
+  1.013 × EB with squares — shear (Timoshenko: E'h²/(4κGL²) ≈ 0.3 % here) and root-clamp
+  flexibility plus the one-point quad's missing in-element bending (≤ 1/8² of the bending
+  energy) — so 3 % leaves room for the remaining ≤ 1 % dynamic error of the ramp (below);
+* hourglass energy < 10 % of internal (the issue's): the in-element bending energy is at most
+  1/8² ≈ 1.6 % of the total, the hourglass potential only a κ-fraction of it.
+
+Time scale: the lowest mode with both ends held (clamped–pinned, λ² = 15.42) has period
+T_cp ≈ 14 400 stable steps here, independent of a uniform mass scaling (which lengthens T_cp
+and dt by the same √f) — so no mass scaling is used. The ramp lasts 3 T_cp: for a mode of period T the
+inertial lag under the cycloid's acceleration is of order (T/T_r)²/(2π) ≈ 2 % during the
+ramp and vanishes with the acceleration at its end (what remains is a free vibration of
+that order at most); the measurement averages the tip
+reaction over one more T_cp of hold at every step. The instantaneous tip reaction rings at
+the element frequencies (measured swing ~1.5 × its mean during the hold, with a vibration
+energy of only ~3e-4 of the stored one), so a sparse sample of it would alias: hence the
+per-step average, and a second, independent estimate from the stored energy ½Kδ² (hold
+mean of internal + hourglass energy less the mean kinetic energy). No damping besides the
+method's own linear bulk viscosity (b1 = 0.06). Measured: δ/δ_EB = 1.014 (reaction),
+1.013 (energy), hourglass/internal = 0.002; ~58 000 steps of 640 elements, ~20 s on one
+thread of the shared machine once Numba's cache is warm.
+"""
+
+import math
+from types import SimpleNamespace
+
+import numba
+import numpy as np
+
+from cfrpcut.config import validate_case
+from cfrpcut.engine import layout as L
+from cfrpcut.engine.driver import run
+from cfrpcut.engine.state import EngineConfig, make_state
+from cfrpcut.fem import step as S
+from cfrpcut.fem.cohesive_mesh import split_interfaces
+from cfrpcut.fem.mesh import EHM, FIBRE, MATRIX, QuadMesh
+from cfrpcut.fem.method import method_arrays
+from cfrpcut.fem.tie import build_tie
+from cfrpcut.materials import props as P
+from cfrpcut.materials.props import matrix_props, props_from_config
+from cfrpcut.scene.tool import tool_geometry
+
+L_UM, H_UM, NX, NY = 160.0, 8.0, 80, 8          # L/h = 20, 8 through the thickness, 2:1 quads
+
+
+def _case():
+    return validate_case({
+        "version": 1, "name": "femverif", "dimension": 2,
+        "cut": {"depth_um": 4.0, "length_um": 3.0},
+        "workpiece": {"fibre_orientation_deg": 0.0},
+        "method": {"kind": "fem", "seed_um": 1.0},
+    })
+
+
+def matrix_block_model(length_um, height_um, nx, ny, *, yield_MPa=None, fixed=None,
+                       prescribed=None, prescribed_v=None, v0=None, history_every=100):
+    """Engine state of a matrix-only rectangular block [0, L] × [−H, 0] µm (nx × ny quads)
+    with the FEM step's data (`fem.method.method_arrays`: no cohesive elements, an empty tie),
+    the case defaults for hourglass (stiffness, κ) and bulk viscosity, the tool parked 1 mm
+    above the block. Returns (state, props, node coordinates in m)."""
+    case = _case()
+    xs = np.linspace(0.0, length_um, nx + 1)
+    ys = np.linspace(-height_um, 0.0, ny + 1)
+    X, Y = np.meshgrid(xs, ys, indexing="xy")
+    nodes = np.stack([X.ravel(), Y.ravel()], axis=1)
+    i, j = np.meshgrid(np.arange(nx), np.arange(ny), indexing="xy")
+    n0 = (j * (nx + 1) + i).ravel()
+    quads = np.stack([n0, n0 + 1, n0 + nx + 2, n0 + nx + 1], axis=1).astype(np.int64)
+    qm = QuadMesh(nodes, quads, np.full(quads.shape[0], MATRIX, np.int8), {})
+    cm = split_interfaces(qm)                       # matrix only: no cohesive element
+    tie = build_tie(cm.nodes_um, np.zeros(0, np.int64), np.zeros((0, 2), np.int64))
+    mat = case.materials
+    props = props_from_config(mat, case.damage.sph, mode="fem", fibre_angle_deg=0.0,
+                              element_length_m=1e-6)
+    if yield_MPa is not None:
+        props["matrix"] = matrix_props(E_GPa=mat.matrix.E_GPa, nu=mat.matrix.nu,
+                                       yield_MPa=yield_MPa, mode="fem",
+                                       hardening=[(0.0, yield_MPa), (1.0, 1.1 * yield_MPa)])
+    dens = {MATRIX: mat.matrix.density_kg_per_m3, FIBRE: mat.fibre.density_kg_per_m3,
+            EHM: mat.ehm.density_kg_per_m3}
+    shear = {MATRIX: float(props["matrix"][P.MAT_G]), FIBRE: mat.fibre.G12_GPa * 1e9,
+             EHM: mat.ehm.G12_GPa * 1e9}
+    hg, bv = case.method.hourglass, case.method.bulk_viscosity
+    data, mass = method_arrays(cm, SimpleNamespace(tie=tie), props, dens, shear,
+                               kappa_s=hg.coefficient if hg.type == "stiffness" else 0.0,
+                               kappa_v=hg.coefficient if hg.type == "viscous" else 0.0,
+                               bulk_q1=bv.linear, bulk_q2=bv.quadratic)
+    x = cm.nodes_um * 1e-6
+    cfg = EngineConfig(mass_scale=1.0, cutting_speed_m_per_s=1e-9, ramp_travel_m=0.0,
+                       safety=float(case.method.cfl), pen_limit_m=1.0, v_limit_m_per_s=1e4,
+                       history_every=history_every, health_every=1000)
+    geom = tool_geometry(2e-6, 5.0, 6.0, 20e-6, 20e-6)
+    st = make_state(x, mass, geom, np.array([0.0, 1e-3]), cfg, offset=np.zeros(x.shape[0]),
+                    v=v0, fixed=fixed, prescribed=prescribed, prescribed_v=prescribed_v,
+                    method=data)
+    return st, props, x
+
+
+def test_explicit_elastic_cantilever_matches_euler_bernoulli():
+    x_probe = np.stack(np.meshgrid(np.linspace(0, L_UM, NX + 1), np.linspace(-H_UM, 0, NY + 1),
+                                   indexing="xy"), axis=-1).reshape(-1, 2) * 1e-6
+    tol = 1e-3 * H_UM / NY * 1e-6
+    root = np.abs(x_probe[:, 0]) < tol
+    tip = np.abs(x_probe[:, 0] - L_UM * 1e-6) < tol
+    fixed = np.column_stack([root, root])
+    presc = np.column_stack([np.zeros_like(tip), tip])
+    st, props, x = matrix_block_model(L_UM, H_UM, NX, NY, yield_MPa=1e5, fixed=fixed,
+                                      prescribed=presc, prescribed_v=np.zeros_like(x_probe))
+    assert np.allclose(x, x_probe)
+    pm = props["matrix"]
+    E, nu = float(pm[P.MAT_E]), float(pm[P.MAT_NU])
+    Ep = E / (1.0 - nu * nu)
+    Lm, hm = L_UM * 1e-6, H_UM * 1e-6
+    I = hm ** 3 / 12.0
+    rho = float(_case().materials.matrix.density_kg_per_m3)
+    omega_cp = 15.418 / Lm ** 2 * math.sqrt(Ep * I / (rho * hm))
+    T_cp = 2.0 * math.pi / omega_cp
+    delta_max = 0.02 * hm                       # δ/L = 1e-3: geometrically linear
+    old = numba.get_num_threads()
+    numba.set_num_threads(1)                    # small mesh: fork-join would dominate
+    try:
+        run(st, S.run_block, n_steps=1, block_steps=1)
+        dt = float(st.dt)
+        steps_cp = T_cp / dt
+        T = 3.0 * T_cp
+        n_blocks = 150
+        nb = max(1, int(round(T / dt / n_blocks)))
+        t0 = st.time
+
+        def cyc(t):
+            s = min(max(t / T, 0.0), 1.0)
+            return delta_max * (s - math.sin(2.0 * math.pi * s) / (2.0 * math.pi))
+
+        # piecewise-constant velocity per block: the block's mean velocity, so that the tip
+        # is on the cycloid at every block end (dt is constant here: the mesh barely moves)
+        while st.time - t0 < T:
+            ta = st.time - t0
+            tb = ta + nb * dt
+            st.bc_v[tip, 1] = (cyc(tb) - cyc(ta)) / (nb * dt)
+            run(st, S.run_block, n_steps=nb, block_steps=nb)
+        st.bc_v[tip, 1] = 0.0
+        # hold one T_cp, the tip reaction sampled at every step: its time average is the static
+        # load (the residual ringing of the tip nodes is high-frequency and averages out, while
+        # a sparse sample of it would alias)
+        n_hold = int(round(T_cp / dt))
+        R = np.empty(n_hold)
+        ke = np.empty(n_hold)
+        u = np.empty(n_hold)
+        for k in range(n_hold):
+            run(st, S.run_block, n_steps=1, block_steps=1)
+            R[k] = np.sum(st.rbc[tip, 1])
+            ke[k] = 0.5 * np.sum(st.m[:, None] * st.v ** 2)
+            u[k] = st.out[L.O_INTERNAL] + st.out[L.O_HOURGLASS]
+    finally:
+        numba.set_num_threads(old)
+    h = st.history_dict()
+    delta = float(np.mean(st.x[tip, 1] - x[tip, 1]))
+    P_tip = float(np.mean(R))
+    assert np.all(np.isfinite(st.x)) and P_tip > 0.0
+    delta_eb = P_tip * Lm ** 3 / (3.0 * Ep * I)
+    ratio = delta / delta_eb
+    # second, independent estimate from the energy: the static stored energy ½ K δ² is the
+    # hold-averaged elastic + hourglass energy less the vibration's share (≈ its mean KE)
+    K = 2.0 * (np.mean(u) - np.mean(ke)) / delta ** 2
+    ratio_energy = 3.0 * Ep * I / Lm ** 3 / K
+    hg = h["hourglass_J"][-1] / h["internal_J"][-1]
+    w_ext = h["external_bc_J"][-1]
+    print(f"cantilever: {NX}x{NY} quads, {st.step} steps ({steps_cp:.0f} per T_cp), "
+          f"delta/delta_EB = {ratio:.4f} (reaction), {ratio_energy:.4f} (energy); "
+          f"hourglass/internal = {hg:.4f}; reaction swing in hold {(R.max() - R.min()) / P_tip:.1%}; "
+          f"mean KE/stored {np.mean(ke) / np.mean(u):.2e}; viscous/external {h['viscous_J'][-1] / w_ext:.2e}")
+    d = st.method
+    assert np.all(d["mstate"][:, 0] == 0.0)      # elastic throughout: plasticity off
+    assert np.all(d["alive"] > 0.0)
+    assert abs(delta - delta_max) < 1e-6 * delta_max   # the tip is where it was put
+    assert abs(ratio - 1.0) < 0.03
+    assert abs(ratio_energy - 1.0) < 0.03
+    assert 0.0 <= hg < 0.10
