@@ -322,8 +322,11 @@ class SphMethod(Block):
     av_beta: float = Field(0.0, ge=0.0, le=4.0,
                            description="Monaghan artificial viscosity, quadratic term")
     av_compression_only: bool = Field(True, description="artificial viscosity only on approach")
-    tensile_control: bool = Field(True, description="Monaghan artificial stress")
-    tensile_epsilon: float = Field(0.3, ge=0.0, le=1.0, description="artificial-stress ε")
+    tensile_control: bool = Field(True, description="pair-error (hourglass) control of the "
+                                  "tensile instability, Ganzenmüller 2015 (docs/sph.md)")
+    hourglass_alpha: float = Field(1.0, gt=0.0, le=10.0,
+                                   description="coefficient α_hg of that control (docs/sph.md: "
+                                               "1 stabilises the tension plate, 0.1 does not)")
     skin_factor: float = Field(0.2, ge=0.0, le=1.0,
                                description="neighbour-list skin as a fraction of the support 2h")
     fixed_layers: int = Field(3, ge=1, le=50,

@@ -94,7 +94,7 @@ def rhs(x, v, m, rho, stress, lc, gradv, c, start, nbr, h, kind,
       f_ij = V_i V_j (σ_i L_i + σ_j L_j) ∇W_ij                           stress divergence
            − m_i m_j Π_ij ∇W_ij                                          Monaghan viscosity
            + V_i V_j (W_ij / W(Δp))^n (R_i + R_j) ∇W_ij                   artificial stress
-        or + α_hg Ē V_i V_j W_ij (ε_ij·x_ij) x_ij / r⁴                      hourglass control
+        or + α_hg Ē V_i V_j W_ij (ε_ij·x_ij) x_ij / (r² h²)                    hourglass control
     each term antisymmetric (f_ji = −f_ij): linear momentum is conserved to round-off.
     """
     n = x.shape[0]
@@ -104,6 +104,7 @@ def rhs(x, v, m, rho, stress, lc, gradv, c, start, nbr, h, kind,
     use_hg = tc_mode == TENSILE_HOURGLASS and tc_coef > 0.0
     use_av = alpha > 0.0 or beta > 0.0
     inv_wdp = 1.0 / w_dp if w_dp > 0.0 else 0.0
+    inv_h2 = 1.0 / (h * h)
     # per-particle pre-pass (no scatter): P_i = V_i σ_i L_i (2×2, not symmetric) and
     # Q_i = V_i R_i (artificial stress), so that the pair terms read V_j (P_i + …) — fewer
     # operations per pair than forming σ L ∇W twice
@@ -222,10 +223,15 @@ def rhs(x, v, m, rho, stress, lc, gradv, c, start, nbr, h, kind,
                     ex = 0.5 * ((f00_i + F[j, 0, 0]) * rx0 + (f01_i + F[j, 0, 1]) * ry0) - dx
                     ey = 0.5 * ((f10_i + F[j, 1, 0]) * rx0 + (f11_i + F[j, 1, 1]) * ry0) - dy
                     # central force along x̂_ij ∝ ε_ij·x̂_ij: restoring, antisymmetric, no torque;
-                    # weighted by the current W_ij / r² (UL; W(|X_ij|)/|X_ij|² in Ganzenmüller's
-                    # TL form), which reuses the kernel value of this pair
-                    r4 = r2 * r2
-                    q = tc_coef * 0.5 * (ehg_i + e_hg[j]) * vi * vj * w * (ex * dx + ey * dy) / r4
+                    # f = k_ij (ε_ij·x̂_ij) x̂_ij with the pair-spring stiffness
+                    # k_ij = α_hg Ē V_i V_j W_ij / h²: the current W_ij (reuses this pair's
+                    # kernel value) and the error measured in units of the smoothing length.
+                    # Bounded, k_ij ≤ α_hg Ē V_i V_j W(0)/h², so a stable step exists at any
+                    # pair distance. Not W_ij/r² (nor Ganzenmüller's W/|X_ij|² with a reference
+                    # reset): those grow as 1/r² when a pair closes up (a damaged matrix
+                    # particle squeezed past a fibre particle under the flank) beyond any
+                    # stable step (docs/sph.md "Tensile control in cutting")
+                    q = tc_coef * 0.5 * (ehg_i + e_hg[j]) * vi * vj * w * (ex * dx + ey * dy) * inv_h2 / r2
                     ftx = q * dx
                     fty = q * dy
                     ftx_s += ftx

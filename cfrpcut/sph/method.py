@@ -44,12 +44,12 @@ TS_EXPONENT = 4
 NBR_CAPACITY_FACTOR = 3.0
 # `method.tensile_control: true` switches on the SPH core's default control, the pair-error
 # (hourglass) force (Ganzenmüller 2015, sph.equations.TENSILE_HOURGLASS) with the α_hg that
-# docs/sph.md verified on the tension plate (1; 0.1 does not stabilise it), its stiffness
-# scaled down with damage (sph.step). KNOWN PROBLEM (docs/sph.md "Cutting scene"): in the
-# cutting runs every tensile control measured so far blows up in the chip (runaway velocity
-# at step 3400–4800 of the 1 µm test scene at 0°, also Monaghan's artificial stress, ε = 0.3);
-# with `tensile_control: false` the same runs complete. Not solved in this increment.
-HOURGLASS_ALPHA = 1.0
+# docs/sph.md verified on the tension plate (1; 0.1 does not stabilise it), its pair springs
+# normalised by h² (bounded stiffness), reference updated at each list build, stiffness scaled
+# by damage and switched off on failed particles, and the springs in the stable step (sph.step;
+# docs/sph.md "Tensile control in cutting: root cause and fix"). With it the quickstart
+# completes; the control still raises Fc well above the control-off run (measured there).
+HOURGLASS_ALPHA = 1.0  # the default of `method.hourglass_alpha` (config), for the Python API
 
 
 @dataclass
@@ -71,6 +71,8 @@ class SphParams:
     cfl_a: float = CFL_ACCEL
     lam_floor: float = LAMBDA_FLOOR
     hg_reference_update: bool = True
+    hg_dt: bool = True
+    hg_off_failed: bool = True
 
     @property
     def h(self) -> float:
@@ -85,7 +87,7 @@ class SphParams:
             alpha=m.av_alpha, beta=m.av_beta,
             av_mode=eq.AV_COMPRESSION if m.av_compression_only else eq.AV_APPROACHING,
             tc_mode=eq.TENSILE_HOURGLASS if m.tensile_control else eq.TENSILE_OFF,
-            tc_coef=HOURGLASS_ALPHA if m.tensile_control else 0.0,
+            tc_coef=m.hourglass_alpha if m.tensile_control else 0.0,
             skin_factor=m.skin_factor, cfl=m.cfl)
 
     def prm(self) -> np.ndarray:
@@ -108,6 +110,8 @@ class SphParams:
         p[S.P_CFL] = self.cfl
         p[S.P_CFL_A] = self.cfl_a
         p[S.P_HG_RESET] = 1.0 if self.hg_reference_update else 0.0
+        p[S.P_HG_DT] = 1.0 if self.hg_dt else 0.0
+        p[S.P_HG_FAILED] = 1.0 if self.hg_off_failed else 0.0
         return p
 
 
@@ -343,13 +347,14 @@ def summarise(case, model: SphModel, hist: dict, timing: dict) -> dict:
     return out
 
 
-def run_sph(case, writer, progress=None, scene=None) -> dict:
+def run_sph(case, writer, progress=None, scene=None, checkpoint=None) -> dict:
     """Run the 2D SPH cutting case into an open `ResultWriter`: history, frames, summary.
 
     progress(done_fraction, state) is called after every block (optional). Returns the
     summary dict (also set on the writer). A failed health check ends the run at the last
     good state, which is still written (history, a last frame); the summary then has
-    `complete_physics = False` and `health_failure` (the one-line diagnosis)."""
+    `complete_physics = False` and `health_failure` (the one-line diagnosis).
+    checkpoint: an optional `cfrpcut.checkpoint.Checkpointer` (checkpoints, resume, signals)."""
     drive = run
     t0 = time.perf_counter()
     model = build_model(case, scene)
@@ -361,7 +366,10 @@ def run_sph(case, writer, progress=None, scene=None) -> dict:
     tc = time.perf_counter()
     drive(st, S.run_block, n_steps=1, block_steps=1)
     compile_s = time.perf_counter() - tc
-    if n_frames:
+    # checkpoint: a cfrpcut.checkpoint.Checkpointer (writer = checkpoint.wrap(result writer));
+    # a resumed run loads its state and replays its frames here, k0 = frame target to go on with
+    k0 = checkpoint.restore(st) if checkpoint is not None else None
+    if n_frames and k0 is None:
         writer.add_frame(frame_of(st))
     rows_written = 0
 
@@ -375,11 +383,13 @@ def run_sph(case, writer, progress=None, scene=None) -> dict:
     def on_block(s):
         if progress is not None:
             progress(min(1.0, s.time / t_end), s)
+        if checkpoint is not None:
+            checkpoint.after_block(s)  # checkpoint when due; on SIGINT/SIGTERM save and stop
 
     tr = time.perf_counter()
     targets = [t_end * (k + 1) / max(n_frames - 1, 1) for k in range(max(n_frames - 1, 1))]
     failure = None
-    for tk in targets:
+    for tk in targets[k0 or 0:]:
         try:
             drive(st, S.run_block, t_end=tk, block_wall_s=2.0, on_block=on_block)
         except HealthError as e:

@@ -41,6 +41,7 @@ from cfrpcut.materials.matrix import matrix_update_plane
 from cfrpcut.materials.props import MAT_D
 from cfrpcut.sph import equations as eq
 from cfrpcut.sph.gradient import kinematics
+from cfrpcut.sph.kernels import kernel_w
 from cfrpcut.sph.neighbours import build_verlet, max_displacement
 from cfrpcut.sph.timestep import stable_dt
 
@@ -70,7 +71,9 @@ P_CFL = 13         # acoustic CFL of sph.timestep.stable_dt (the engine's safety
 P_CFL_A = 14       # force-criterion factor
 P_FIBRE_D2 = 15    # fibre transverse damage d2 (scales the hourglass stiffness once damaged)
 P_HG_RESET = 16    # > 0: the hourglass reference is updated at every list build
-NPRM = 18
+P_HG_DT = 17       # > 0: the stable step also bounds the hourglass springs (hourglass_dt)
+P_HG_FAILED = 18   # > 0: no hourglass control on damaged (failed) particles (e_hg = 0)
+NPRM = 20
 
 # ist: int64 counters
 I_NNZ = 0          # pairs in the current lists
@@ -133,6 +136,43 @@ def material_update(F_old, F, stress, shat, mstate, fstate, phase, m, rho, pf, p
         bad[i] = 0 if ok else 1
 
 
+@njit(cache=True, parallel=True)
+def hourglass_dt(x, x_ref, m, rho, e_hg, start, nbr, h, kind, alpha_hg, cfl, work):
+    """Stable step of the hourglass control's pair springs (s), min over particles.
+
+    The control (equations.rhs, TENSILE_HOURGLASS) is a set of central springs of stiffness
+    k_ij = α_hg Ē V_i V_j W_ij / h² (N/m per unit width). Their highest frequency is
+    bounded (Gershgorin) by ω_i² ≤ 2 K_i / m_i, K_i = Σ_j k_ij, so central differences are
+    stable for dt < √(2 m_i / K_i); the acoustic criterion (sph.timestep) does not see them.
+    Returns cfl·√(2 m_i / K_i) minimised serially over particles (thread-independent);
+    work (n,) scratch. 1e300 when no particle has a reference neighbour."""
+    n = x.shape[0]
+    r2max = 4.0 * h * h
+    for i in prange(n):
+        vi = m[i] / rho[i]
+        kk = 0.0
+        for k in range(start[i], start[i + 1]):
+            j = nbr[k]
+            rx0 = x_ref[i, 0] - x_ref[j, 0]
+            ry0 = x_ref[i, 1] - x_ref[j, 1]
+            rr02 = rx0 * rx0 + ry0 * ry0
+            if rr02 >= r2max:
+                continue
+            dx = x[i, 0] - x[j, 0]
+            dy = x[i, 1] - x[j, 1]
+            r = math.sqrt(dx * dx + dy * dy)
+            if r * r >= r2max:
+                continue
+            kk += alpha_hg * 0.5 * (e_hg[i] + e_hg[j]) * vi * (m[j] / rho[j]) \
+                * kernel_w(kind, r, h) / (h * h)
+        work[i] = cfl * math.sqrt(2.0 * m[i] / kk) if kk > 0.0 else 1e300
+    dt = 1e300
+    for i in range(n):
+        if work[i] < dt:
+            dt = work[i]
+    return dt
+
+
 @njit(cache=True)
 def sph_rhs(x, v, f, active, step, t, dt, out, data):
     """The SPH contributor (module docstring): adds the SPH forces into f, keeps the energy
@@ -178,10 +218,17 @@ def sph_rhs(x, v, f, active, step, t, dt, out, data):
             ist[I_BAD] += bad[i]
             # the hourglass stiffness follows the damaged modulus (the caller's job,
             # equations.rhs): matrix (1 − D), fibre its weakest degraded direction (1 − d2)
+            # — or, with P_HG_FAILED, none at all once the particle has failed (docs/sph.md)
             if phase[i] == 0:
-                e_hg[i] = e_hg0[i] * ((1.0 - pm[MAT_D]) if mstate[i, 2] > 0.5 else 1.0)
+                if mstate[i, 2] > 0.5:
+                    e_hg[i] = 0.0 if prm[P_HG_FAILED] > 0.0 else e_hg0[i] * (1.0 - pm[MAT_D])
+                else:
+                    e_hg[i] = e_hg0[i]
             elif phase[i] == 1:
-                e_hg[i] = e_hg0[i] * ((1.0 - prm[P_FIBRE_D2]) if fstate[i, 0] > 0.5 else 1.0)
+                if fstate[i, 0] > 0.5:
+                    e_hg[i] = 0.0 if prm[P_HG_FAILED] > 0.0 else e_hg0[i] * (1.0 - prm[P_FIBRE_D2])
+                else:
+                    e_hg[i] = e_hg0[i]
     # 5. forces; the work of each part over the step, ½dt (f_n + f_{n+1})·v_{n+½}
     eq.term_work_rates(fterm, v, n, r_old)
     eq.rhs(x, v, m_phys, rho, stress, lc, gradv, c, start, nb, h, kind,
@@ -207,6 +254,11 @@ def sph_rhs(x, v, f, active, step, t, dt, out, data):
         accel[i, 0] = f[i, 0] / m_phys[i]
         accel[i, 1] = f[i, 1] / m_phys[i]
     dts = stable_dt(h, c, v, accel, prm[P_ALPHA], prm[P_BETA], prm[P_CFL], prm[P_CFL_A])
+    if prm[P_HG_DT] > 0.0 and int(prm[P_TC_MODE]) == eq.TENSILE_HOURGLASS and prm[P_TC_COEF] > 0.0:
+        dth = hourglass_dt(x, x_ref, m_phys, rho, e_hg, start, nb, h, kind, prm[P_TC_COEF],
+                           prm[P_CFL], vol)       # vol: scratch (rewritten at the next step)
+        if dth < dts:
+            dts = dth
     if dts < out[O_DT]:
         out[O_DT] = dts
 
