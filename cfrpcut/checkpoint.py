@@ -19,10 +19,11 @@ end and its history is bit-identical to an uninterrupted run (the engine's arith
 not depend on where blocks end, docs/engine.md).
 
 Schedule: after a block (≤ 2 s of stepping) once FIRST_CHECKPOINT_S seconds of stepping have
-passed, then every CHECKPOINT_EVERY_S seconds; in addition every N steps if
-CFRPCUT_CHECKPOINT_STEPS=N is set (tests). CFRPCUT_CHECKPOINT_SECONDS=M replaces the
-wall-time interval (the first one comes after min(M, FIRST_CHECKPOINT_S)); M = 0 switches
-wall-time checkpoints off.
+passed, then every `runtime.checkpoint_every_s` seconds (default CHECKPOINT_EVERY_S); in
+addition every `runtime.checkpoint_every_steps` steps if > 0. The environment variables
+CFRPCUT_CHECKPOINT_SECONDS=M and CFRPCUT_CHECKPOINT_STEPS=N override them (tests); the first
+wall-time checkpoint comes after min(M, FIRST_CHECKPOINT_S); M = 0 switches wall-time
+checkpoints off.
 """
 
 from __future__ import annotations
@@ -205,8 +206,9 @@ class Checkpointer:
         self.dir = checkpoint_dir(out_dir, case.name)
         self.resume_meta = resume_meta
         self.version = __version__
-        self.every_steps = int(_env_number(ENV_STEPS, 0, int))
-        self.every_s = float(_env_number(ENV_SECONDS, CHECKPOINT_EVERY_S))
+        rt = case.runtime  # the config's schedule; the environment variables override it
+        self.every_steps = int(_env_number(ENV_STEPS, rt.checkpoint_every_steps, int))
+        self.every_s = float(_env_number(ENV_SECONDS, rt.checkpoint_every_s))
         self.first_s = min(self.every_s, FIRST_CHECKPOINT_S)
         self.frames_written = 0
         self.last_step = None

@@ -224,10 +224,11 @@ def test_schedule_first_within_a_minute_then_every_interval(monkeypatch):
     from types import SimpleNamespace
 
     from cfrpcut import checkpoint as C
+    from cfrpcut.config.case import Runtime
 
     monkeypatch.delenv(C.ENV_SECONDS, raising=False)
     monkeypatch.setenv(C.ENV_STEPS, "100")
-    case = SimpleNamespace(name=NAME)
+    case = SimpleNamespace(name=NAME, runtime=Runtime())  # the default schedule
     ck = C.Checkpointer(case, "/nonexistent")
     clock = [1000.0]
     monkeypatch.setattr(C.time, "perf_counter", lambda: clock[0])
@@ -243,3 +244,20 @@ def test_schedule_first_within_a_minute_then_every_interval(monkeypatch):
     assert not ck.due(SimpleNamespace(step=60))       # later ones: every CHECKPOINT_EVERY_S
     clock[0] += C.CHECKPOINT_EVERY_S - C.FIRST_CHECKPOINT_S
     assert ck.due(SimpleNamespace(step=60))
+
+
+def test_schedule_from_the_config_runtime_block(monkeypatch):
+    """runtime.checkpoint_every_steps / _every_s set the schedule when no override is set."""
+    from types import SimpleNamespace
+
+    from cfrpcut import checkpoint as C
+    from cfrpcut.config.case import Runtime
+
+    monkeypatch.delenv(C.ENV_SECONDS, raising=False)
+    monkeypatch.delenv(C.ENV_STEPS, raising=False)
+    rt = Runtime(checkpoint_every_steps=50, checkpoint_every_s=0.0)
+    ck = C.Checkpointer(SimpleNamespace(name=NAME, runtime=rt), "/nonexistent")
+    assert ck.every_steps == 50 and ck.every_s == 0.0
+    monkeypatch.setenv(C.ENV_STEPS, "7")  # the environment wins
+    ck = C.Checkpointer(SimpleNamespace(name=NAME, runtime=rt), "/nonexistent")
+    assert ck.every_steps == 7

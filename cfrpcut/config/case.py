@@ -412,6 +412,12 @@ class Runtime(Block):
     threads: int | None = Field(None, ge=1, le=4096,
                                 description="Numba threads; null = all cores")
     progress: bool = Field(True, description="show a progress bar")
+    checkpoint_every_s: float = Field(
+        600.0, ge=0.0, le=1e6,
+        description="wall-time seconds between checkpoints (the first within a minute of the "
+                    "start of stepping); 0 = none by wall time (docs/checkpoints.md)")
+    checkpoint_every_steps: int = Field(0, ge=0, le=10**12,
+                                        description="also checkpoint every N steps; 0 = off")
 
 
 # ---------------------------------------------------------------------------------------- case
