@@ -28,7 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from cfrpcut.engine import layout as L
-from cfrpcut.engine.driver import run
+from cfrpcut.engine.recording import drive_to_writer, finish_summary
 from cfrpcut.engine.state import EngineConfig, EngineState, make_state
 from cfrpcut.fem import step as S
 from cfrpcut.fem.mesh import EHM, FIBRE, MATRIX
@@ -359,61 +359,18 @@ def run_fem(case, writer, progress=None, scene=None, checkpoint=None) -> dict:
     check ends the run at the last good state, which is still written (history, a last
     frame); the summary then has `complete_physics = False` and `health_failure`.
     checkpoint: an optional `cfrpcut.checkpoint.Checkpointer` (checkpoints, resume, signals)."""
-    from cfrpcut.engine.driver import HealthError
-    from cfrpcut.sph.method import history_columns
     t0 = time.perf_counter()
     model = build_model(case, scene)
     st = model.state
-    n_frames = max(int(case.output.n_frames), 0)
-    t_end = model.t_end
-    x0, y0 = float(st.sc[L.S_TOOL_X0]), float(st.sc[L.S_TOOL_Y0])
-    # compile (or load the cache) and the initial force evaluation: the first block of 1 step
-    tc = time.perf_counter()
-    run(st, S.run_block, n_steps=1, block_steps=1)
-    compile_s = time.perf_counter() - tc
-    k0 = checkpoint.restore(st) if checkpoint is not None else None
-    if n_frames and k0 is None:
-        writer.add_frame(frame_of(model))
-    rows_written = 0
-
-    def flush():
-        nonlocal rows_written
-        h = st.history_array()
-        if h.shape[0] > rows_written:
-            writer.append_history(history_columns(h[rows_written:], x0, y0))
-            rows_written = h.shape[0]
-
-    def on_block(s):
-        if progress is not None:
-            progress(min(1.0, s.time / t_end), s)
-        if checkpoint is not None:
-            checkpoint.after_block(s)
-
-    tr = time.perf_counter()
-    targets = [t_end * (k + 1) / max(n_frames - 1, 1) for k in range(max(n_frames - 1, 1))]
-    failure = None
-    for tk in targets[k0 or 0:]:
-        try:
-            run(st, S.run_block, t_end=tk, block_wall_s=2.0, on_block=on_block)
-        except HealthError as e:
-            failure = e.diagnosis
-        flush()
-        if n_frames:
-            writer.add_frame(frame_of(model))
-        if failure is not None:
-            break
-    run_s = time.perf_counter() - tr
-    flush()
-    h = history_columns(st.history_array(), x0, y0)
+    r = drive_to_writer(st, S.run_block, t_end=model.t_end,
+                        n_frames=max(int(case.output.n_frames), 0), writer=writer,
+                        frame=lambda: frame_of(model), progress=progress, checkpoint=checkpoint)
+    h, failure, t_end = r["history"], r["failure"], model.t_end
     n_el = int(st.method["quads"].shape[0])
-    timing = {"compile_and_first_step_s": compile_s, "run_time_s": run_s,
+    timing = {"compile_and_first_step_s": r["compile_s"], "run_time_s": r["run_s"],
               "wall_time_s": time.perf_counter() - t0, "build_time_s": model.build_s,
-              "element_steps_per_s": n_el * st.step / max(run_s, 1e-9)}
-    summary = summarise(case, model, h, timing)
-    if failure is not None:
-        summary["complete_physics"] = False
-        summary["health_failure"] = failure
-        summary["t_end_s"] = t_end
+              "element_steps_per_s": n_el * st.step / max(r["run_s"], 1e-9)}
+    summary = finish_summary(summarise(case, model, h, timing), failure, t_end)
     writer.set_summary(summary)
     writer.update_provenance(ehm_zone=PROVENANCE_EHM,
                              fem_tie="tie (method.tie = conforming is not built yet: the tie is used)",

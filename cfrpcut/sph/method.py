@@ -22,7 +22,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from cfrpcut.engine import layout as L
-from cfrpcut.engine.driver import HealthError, run
+from cfrpcut.engine.recording import drive_to_writer, finish_summary
 from cfrpcut.engine.state import EngineConfig, EngineState, make_state
 from cfrpcut.sph import equations as eq
 from cfrpcut.sph import step as S
@@ -241,33 +241,6 @@ def build_model(case, scene=None) -> SphModel:
 
 
 # ------------------------------------------------------------------------------ output
-_HIST_SKIP = {"step", "time_s", "dt_s", "tool_x_m", "tool_y_m", "Fx_N", "Fy_N", "Fc_N", "Ft_N",
-              "Rx_N", "Ry_N", "max_penetration_m", "n_contact"}
-
-
-def history_columns(h: np.ndarray, tool_x0: float, tool_y0: float) -> dict:
-    """/history datasets from engine history rows (2D: per unit width)."""
-    c = L.HCOL
-    out = {
-        "step": h[:, c["step"]].astype(np.int64),
-        "time_s": h[:, c["time_s"]],
-        "dt_s": h[:, c["dt_s"]],
-        "tool_displacement_m": np.hypot(h[:, c["tool_x_m"]] - tool_x0, h[:, c["tool_y_m"]] - tool_y0),
-        "tool_x_m": h[:, c["tool_x_m"]],
-        "tool_y_m": h[:, c["tool_y_m"]],
-        "Fc_N_per_mm": h[:, c["Fc_N"]] * 1e-3,   # N/m → N/mm
-        "Ft_N_per_mm": h[:, c["Ft_N"]] * 1e-3,
-        "Rx_N_per_mm": h[:, c["Rx_N"]] * 1e-3,
-        "Ry_N_per_mm": h[:, c["Ry_N"]] * 1e-3,
-        "max_penetration_m": h[:, c["max_penetration_m"]],
-        "n_contact": h[:, c["n_contact"]].astype(np.int64),
-    }
-    for name in L.HISTORY_COLUMNS:
-        if name not in _HIST_SKIP and name.endswith("_J"):
-            out[name + "_per_m"] = h[:, c[name]]        # J/m (per unit width)
-    return out
-
-
 def frame_of(state: EngineState) -> dict:
     """One /frames entry: positions, velocities, phase, damage, eps_pl, von Mises."""
     md = state.method
@@ -355,63 +328,17 @@ def run_sph(case, writer, progress=None, scene=None, checkpoint=None) -> dict:
     good state, which is still written (history, a last frame); the summary then has
     `complete_physics = False` and `health_failure` (the one-line diagnosis).
     checkpoint: an optional `cfrpcut.checkpoint.Checkpointer` (checkpoints, resume, signals)."""
-    drive = run
     t0 = time.perf_counter()
     model = build_model(case, scene)
     st = model.state
-    n_frames = max(int(case.output.n_frames), 0)
-    t_end = model.t_end
-    x0, y0 = float(st.sc[L.S_TOOL_X0]), float(st.sc[L.S_TOOL_Y0])
-    # compile (or load the cache) and the initial force evaluation: the first block of 1 step
-    tc = time.perf_counter()
-    drive(st, S.run_block, n_steps=1, block_steps=1)
-    compile_s = time.perf_counter() - tc
-    # checkpoint: a cfrpcut.checkpoint.Checkpointer (writer = checkpoint.wrap(result writer));
-    # a resumed run loads its state and replays its frames here, k0 = frame target to go on with
-    k0 = checkpoint.restore(st) if checkpoint is not None else None
-    if n_frames and k0 is None:
-        writer.add_frame(frame_of(st))
-    rows_written = 0
-
-    def flush():
-        nonlocal rows_written
-        h = st.history_array()
-        if h.shape[0] > rows_written:
-            writer.append_history(history_columns(h[rows_written:], x0, y0))
-            rows_written = h.shape[0]
-
-    def on_block(s):
-        if progress is not None:
-            progress(min(1.0, s.time / t_end), s)
-        if checkpoint is not None:
-            checkpoint.after_block(s)  # checkpoint when due; on SIGINT/SIGTERM save and stop
-
-    tr = time.perf_counter()
-    targets = [t_end * (k + 1) / max(n_frames - 1, 1) for k in range(max(n_frames - 1, 1))]
-    failure = None
-    for tk in targets[k0 or 0:]:
-        try:
-            drive(st, S.run_block, t_end=tk, block_wall_s=2.0, on_block=on_block)
-        except HealthError as e:
-            # keep what was computed: the state is the last good one; its frame and the
-            # history up to it are written, /summary names the failure
-            failure = e.diagnosis
-        flush()
-        if n_frames:
-            writer.add_frame(frame_of(st))
-        if failure is not None:
-            break
-    run_s = time.perf_counter() - tr
-    flush()
-    h = history_columns(st.history_array(), x0, y0)
-    timing = {"compile_and_first_step_s": compile_s, "run_time_s": run_s,
+    r = drive_to_writer(st, S.run_block, t_end=model.t_end,
+                        n_frames=max(int(case.output.n_frames), 0), writer=writer,
+                        frame=lambda: frame_of(st), progress=progress, checkpoint=checkpoint)
+    h, failure, t_end = r["history"], r["failure"], model.t_end
+    timing = {"compile_and_first_step_s": r["compile_s"], "run_time_s": r["run_s"],
               "wall_time_s": time.perf_counter() - t0, "build_time_s": model.build_s,
-              "particle_steps_per_s": st.n_nodes * st.step / max(run_s, 1e-9)}
-    summary = summarise(case, model, h, timing)
-    if failure is not None:
-        summary["complete_physics"] = False
-        summary["health_failure"] = failure
-        summary["t_end_s"] = t_end
+              "particle_steps_per_s": st.n_nodes * st.step / max(r["run_s"], 1e-9)}
+    summary = finish_summary(summarise(case, model, h, timing), failure, t_end)
     writer.set_summary(summary)
     writer.update_provenance(ehm_zone=PROVENANCE_EHM, sph_params=asdict(model.params),
                              steps=st.step, wall_time_s=timing["wall_time_s"])
