@@ -1,20 +1,30 @@
-"""Throughput of the full 2D SPH step: neighbour maintenance + kinematics + a simple stress update
-+ right-hand side (stress divergence, artificial viscosity α = 0.1, hourglass control by default)
-+ deformation gradient and density + integration (velocity Verlet), one RHS evaluation per step.
+"""Throughput of the full 2D SPH step of a cutting run (issue 5, "Must show"): the jitted block
+loop `sph.step.run_block` — engine integrator (velocity Verlet, tool contact and friction,
+fixed layers, energies) + the SPH contributor `sph.step.sph_rhs` (neighbour maintenance,
+kinematics, F and ρ, the shared material kernels of the matrix (J2 + damage), fibre and EHM
+phases, forces with viscosity and the hourglass control, stable step) — one RHS evaluation per
+step.
 
-    NUMBA_NUM_THREADS=2 python benchmarks/bench_sph.py [--nx 250 --ny 200 --steps 200]
+    NUMBA_NUM_THREADS=2 python benchmarks/bench_sph.py [--length 640 --steps 200 --h 1.3]
 
-Prints, for h = 1.3 and 1.5 spacings and 1 and 2 threads: particles, mean neighbours (within the
-list radius 2h + skin and within the support 2h), particle-steps/s, RHS evaluations/s, rebuilds.
-JIT compilation and a warm-up of 20 steps are excluded; the best of --repeat timed runs is
-printed (the machine is shared), with the process CPU time per step beside the wall time: on a
-loaded machine wall-clock figures for 2 threads are limited by the other processes, and
-particle-steps per CPU-second shows the code's own cost. The 1-minute load average is printed. The stress update is the isotropic
-hypoelastic (Jaumann) law of the tests, standing in for the shared material kernels.
+The scene is a real cutting scene, `configs/sph-2d-0deg.yaml` (1 µm spacing, the shipped
+numerics, h = 1.3 spacings) built by `sph.method.build_model`, with a longer cut (--length µm,
+default 640: ≈ 50 000 particles) and the tool starting at first contact (cut.start_gap_um = 0)
+so that contact is active. Only the cut length and the start gap differ from the shipped
+config; --h overrides method.h_factor.
+
+Prints, for each h and thread count: particles, the phase counts, mean neighbours (within the
+list radius 2h + skin and within the support 2h), particle-steps/s, RHS evaluations/s
+(= steps/s), list rebuilds in the timed steps, the process CPU time per particle-step, and the
+1-minute load average before and after. JIT compilation and a warm-up of --warm steps are
+excluded; the best of --repeat timed runs is printed (the machine is shared: figures under load
+are lower bounds). The block loop is called directly (the driver's per-block state copy and
+health check, once per ~2 s block in a run, are not part of the step). --profile also times
+each pass of sph_rhs separately (lists, kinematics, deformation, material, rhs, dt) and the
+engine's part (the step minus sph_rhs).
 """
 
 import argparse
-import math
 import os
 import time
 
@@ -24,150 +34,163 @@ import time
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 import numba  # noqa: E402
-import numpy as np
-from numba import njit, prange  # noqa: E402
+import numpy as np  # noqa: E402
 
-from cfrpcut.sph import equations as eq
-from cfrpcut.sph.gradient import LAMBDA_FLOOR, kinematics
-from cfrpcut.sph.kernels import WENDLAND_C2, kernel_w
-from cfrpcut.sph.neighbours import VerletList, cell_sort
-from cfrpcut.sph.timestep import CFL, longitudinal_modulus_isotropic
+from cfrpcut.config.loading import load_case  # noqa: E402
+from cfrpcut.engine import layout as L  # noqa: E402
+from cfrpcut.engine.driver import ensure_parallel_runtime  # noqa: E402
+from cfrpcut.sph import step as S  # noqa: E402
+from cfrpcut.sph.method import build_model  # noqa: E402
 
-E, NU, RHO = 2.96e9, 0.4, 1200.0
-
-
-@njit(cache=True, parallel=True)
-def stress_update(stress, gradv, dt, lam, mu):
-    for i in prange(stress.shape[0]):
-        dxx = gradv[i, 0, 0]
-        dyy = gradv[i, 1, 1]
-        dxy = 0.5 * (gradv[i, 0, 1] + gradv[i, 1, 0])
-        w = 0.5 * (gradv[i, 0, 1] - gradv[i, 1, 0])
-        tr = dxx + dyy
-        sxx = stress[i, 0]
-        syy = stress[i, 1]
-        sxy = stress[i, 3]
-        stress[i, 0] = sxx + dt * (lam * tr + 2 * mu * dxx + 2 * w * sxy)
-        stress[i, 1] = syy + dt * (lam * tr + 2 * mu * dyy - 2 * w * sxy)
-        stress[i, 2] = stress[i, 2] + dt * lam * tr
-        stress[i, 3] = sxy + dt * (2 * mu * dxy + w * (syy - sxx))
+CONFIG = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "configs",
+                      "sph-2d-0deg.yaml")
 
 
-@njit(cache=True, parallel=True)
-def kick(v, force, m, dt_half):
-    for i in prange(v.shape[0]):
-        v[i, 0] += dt_half * force[i, 0] / m[i]
-        v[i, 1] += dt_half * force[i, 1] / m[i]
+def build(length_um, h_factor):
+    case = load_case(CONFIG, {"cut.length_um": length_um, "cut.start_gap_um": 0.0,
+                              "method.h_factor": h_factor})
+    model = build_model(case)
+    st = model.state
+    st.isc[L.I_STEP_END] = np.iinfo(np.int64).max
+    st.sc[L.S_T_END] = np.inf
+    return model, st
 
 
-@njit(cache=True, parallel=True)
-def drift(x, v, dt):
-    for i in prange(x.shape[0]):
-        x[i, 0] += dt * v[i, 0]
-        x[i, 1] += dt * v[i, 1]
+def advance(st, E, data, n):
+    hist = np.zeros((n // max(int(st.isc[L.I_HIST_EVERY]), 1) + 2, L.NHIST))
+    st.isc[L.I_HIST_N] = 0
+    done = S.run_block(E, data, n, hist)
+    if done != n or st.isc[L.I_FAIL] != L.H_OK:
+        raise RuntimeError(f"block stopped after {done} of {n} steps (fail code "
+                           f"{int(st.isc[L.I_FAIL])})")
 
 
-class Scene:
-    def __init__(self, nx, ny, dx, h_over_dx, skin_over_dx=0.3, tc=(eq.TENSILE_HOURGLASS, 1.0)):
-        gx, gy = np.meshgrid(dx * np.arange(nx), dx * np.arange(ny))
-        x = np.stack([gx.ravel(), gy.ravel()], 1)
-        order = cell_sort(x, (2 * h_over_dx + skin_over_dx) * dx)[0]
-        self.x = np.ascontiguousarray(x[order])
-        n = len(self.x)
-        self.n = n
-        self.h = h_over_dx * dx
-        # a smooth vortical velocity field of 10 m/s (the order of a scaled cutting speed):
-        # particles move skin/2 = 0.15 µm in ~60 steps, so the lists do get rebuilt
-        L = nx * dx
-        self.v = np.zeros((n, 2))
-        self.v[:, 0] = 10.0 * np.sin(2 * np.pi * self.x[:, 1] / L)
-        self.v[:, 1] = 10.0 * np.sin(2 * np.pi * self.x[:, 0] / L)
-        self.m = np.full(n, RHO * dx * dx)
-        self.rho = np.full(n, RHO)
-        self.stress = np.zeros((n, 6))
-        self.F = np.zeros((n, 2, 2))
-        self.F[:, 0, 0] = self.F[:, 1, 1] = 1.0
-        self.lc = np.zeros((n, 2, 2))
-        self.gradv = np.zeros((n, 2, 2))
-        self.force = np.zeros((n, 2))
-        self.fterm = np.zeros((n, 6))
-        self.ps = np.zeros(n)
-        self.pv = np.zeros(n)
-        self.pt = np.zeros(n)
-        self.c = np.full(n, math.sqrt(longitudinal_modulus_isotropic(E, NU) / RHO))
-        self.lam = E * NU / ((1 + NU) * (1 - 2 * NU))
-        self.mu = E / (2 * (1 + NU))
-        self.w_dp = kernel_w(WENDLAND_C2, dx, self.h)
-        self.vl = VerletList(self.h, skin_over_dx * dx)
-        self.x_ref = self.x.copy()
-        self.e_hg = np.full(n, E)
-        self.tc_mode, self.tc_coef = tc
-        self.dt = CFL * self.h / (self.c[0] * 1.12)
-        self.vl.update(self.x)
-        self.rhs()
-
-    def rhs(self):
-        self.force[:] = 0.0
-        eq.rhs(self.x, self.v, self.m, self.rho, self.stress, self.lc, self.gradv, self.c,
-               self.vl.start, self.vl.nbr, self.h, WENDLAND_C2, 0.1, 0.0, 0.1,
-               eq.AV_APPROACHING, self.tc_mode, self.tc_coef, 4, self.w_dp, self.x_ref, self.F,
-               self.e_hg, self.force, self.fterm, self.ps, self.pv, self.pt)
-
-    def step(self):
-        dt = self.dt
-        kick(self.v, self.force, self.m, 0.5 * dt)
-        drift(self.x, self.v, dt)
-        self.vl.update(self.x)
-        kinematics(self.x, self.v, self.m / self.rho, self.vl.start, self.vl.nbr, self.h,
-                   WENDLAND_C2, LAMBDA_FLOOR, self.lc, self.gradv)
-        eq.update_deformation(self.F, self.rho, self.gradv, dt)
-        stress_update(self.stress, self.gradv, dt, self.lam, self.mu)
-        self.rhs()
-        kick(self.v, self.force, self.m, 0.5 * dt)
-
-    def neighbours_in_support(self):
-        st, nb, x = self.vl.start, self.vl.nbr, self.x
-        i = np.repeat(np.arange(self.n), np.diff(st))
-        d2 = ((x[i] - x[nb]) ** 2).sum(1)
-        return float(np.count_nonzero(d2 < 4 * self.h * self.h)) / self.n
+def in_support(st, h):
+    md = st.method
+    nnz = int(md["ist"][S.I_NNZ])
+    start, nbr, x = md["start"], md["nbr"][:nnz], st.x
+    i = np.repeat(np.arange(st.n_nodes), np.diff(start))
+    d2 = ((x[i] - x[nbr]) ** 2).sum(1)
+    return float(np.count_nonzero(d2 < 4 * h * h)) / st.n_nodes
 
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("--nx", type=int, default=250)
-    ap.add_argument("--ny", type=int, default=200)
+    ap.add_argument("--length", type=float, default=640.0, help="cut length, µm")
     ap.add_argument("--steps", type=int, default=200)
-    ap.add_argument("--h", type=float, nargs="*", default=[1.3, 1.5])
+    ap.add_argument("--warm", type=int, default=20)
+    ap.add_argument("--h", type=float, nargs="*", default=[1.3])
     ap.add_argument("--threads", type=int, nargs="*", default=[1, 2])
     ap.add_argument("--repeat", type=int, default=3)
-    ap.add_argument("--control", choices=["hourglass", "artificial-stress", "off"], default="hourglass")
+    ap.add_argument("--profile", action="store_true")
     a = ap.parse_args()
+    ensure_parallel_runtime()
     print(f"load average (1 min) {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores; "
-          f"control {a.control}, α = 0.1, Wendland C2, skin 0.3Δx")
+          f"scene configs/sph-2d-0deg.yaml, cut {a.length:g} µm, tool from first contact")
     print(f"{'h/dx':>5} {'thr':>3} {'particles':>9} {'nbr(list)':>9} {'nbr(2h)':>7} "
-          f"{'p-steps/s':>10} {'rhs/s':>7} {'p-steps/cpu-s':>13} {'rebuilds':>8}")
+          f"{'p-steps/s':>10} {'rhs/s':>7} {'p-steps/cpu-s':>13} {'rebuilds':>8} {'load':>9}")
     for hf in a.h:
         for nt in a.threads:
             numba.set_num_threads(min(nt, numba.config.NUMBA_NUM_THREADS))
-            tc = {"hourglass": (eq.TENSILE_HOURGLASS, 1.0),
-                  "artificial-stress": (eq.TENSILE_ARTIFICIAL_STRESS, 0.3),
-                  "off": (eq.TENSILE_OFF, 0.0)}[a.control]
-            s = Scene(a.nx, a.ny, 1e-6, hf, tc=tc)
-            for _ in range(20):  # JIT + warm-up
-                s.step()
+            model, st = build(a.length, hf)
+            E, data = st.engine_tuple(), st.data()
+            advance(st, E, data, a.warm)            # JIT (or cache load) + warm-up
             wall = cpu = np.inf
-            b0 = s.vl.builds
+            b0 = int(st.method["ist"][S.I_BUILDS])
+            l0 = os.getloadavg()[0]
             for _ in range(a.repeat):
                 t0 = time.perf_counter()
                 c0 = time.process_time()
-                for _ in range(a.steps):
-                    s.step()
+                advance(st, E, data, a.steps)
                 wall = min(wall, time.perf_counter() - t0)
                 cpu = min(cpu, time.process_time() - c0)
-            rebuilds = (s.vl.builds - b0) / a.repeat
-            print(f"{hf:5.2f} {numba.get_num_threads():3d} {s.n:9d} {s.vl.mean_neighbours():9.1f} "
-                  f"{s.neighbours_in_support():7.1f} {s.n * a.steps / wall:10.3e} "
-                  f"{a.steps / wall:7.1f} {s.n * a.steps / cpu:13.3e} {rebuilds:8.1f}", flush=True)
+            rebuilds = (int(st.method["ist"][S.I_BUILDS]) - b0) / a.repeat
+            n = st.n_nodes
+            nbr_list = float(st.method["ist"][S.I_NNZ]) / n
+            print(f"{hf:5.2f} {numba.get_num_threads():3d} {n:9d} {nbr_list:9.1f} "
+                  f"{in_support(st, model.params.h):7.1f} {n * a.steps / wall:10.3e} "
+                  f"{a.steps / wall:7.1f} {n * a.steps / cpu:13.3e} {rebuilds:8.1f} "
+                  f"{l0:4.2f}/{os.getloadavg()[0]:4.2f}", flush=True)
+            if a.profile:
+                profile(st, E, data, model.params, a.steps)
+
+
+def profile(st, E, data, params, steps):
+    """Wall time per call of each pass of sph_rhs, called one by one on the current state
+    (on scratch copies where a pass updates its inputs), best of max(5, steps/10) calls."""
+    from cfrpcut.sph import equations as eq
+    from cfrpcut.sph.gradient import kinematics
+    from cfrpcut.sph.timestep import stable_dt
+    d = dict(zip(S.DATA_FIELDS, data))
+    prm, ist = d["prm"], d["ist"]
+    x, v, f = E[0], E[1], E[2]
+    h, kind, dt = prm[S.P_H], int(prm[S.P_KIND]), float(st.dt)
+    assert dt > 0.0
+    nb = d["nbr"][:ist[S.I_NNZ]]
+    sc = {k: d[k].copy() for k in ("F", "F_hg", "rho", "stress", "shat", "mstate", "fstate",
+                                   "fterm", "vol", "ist")}
+    f2 = f.copy()
+    F_ref = d["F_hg"] if prm[S.P_HG_RESET] > 0.0 else d["F"]
+    import inspect
+    if "k_hg" in inspect.signature(S.hourglass_dt.py_func).parameters:
+        def hg_dt():    # K_i gathered by rhs_dir (below, into sc["vol"])
+            return S.hourglass_dt(d["m_phys"], sc["vol"], prm[S.P_CFL])
+    else:
+        def hg_dt():    # the separate neighbour pass
+            return S.hourglass_dt(x, d["x_ref"], d["m_phys"], d["rho"], d["e_hg"], d["start"],
+                                  nb, h, kind, prm[S.P_TC_COEF], prm[S.P_CFL], sc["vol"])
+    rhs_args = (() if "k_hg" not in inspect.signature(eq.rhs_dir.py_func).parameters
+                else (sc["vol"],))
+    passes = {
+        "lists (check)": lambda: S.maintain_lists(x, d["x_build"], d["start"], d["nbr"],
+                                                  prm[S.P_R_LIST], prm[S.P_SKIN], ist, False),
+        "lists (rebuild)": lambda: S.maintain_lists(x, d["x_build"], d["start"], d["nbr"],
+                                                    prm[S.P_R_LIST], prm[S.P_SKIN], sc["ist"],
+                                                    True),
+        "kinematics": lambda: kinematics(x, v, d["vol"], d["start"], nb, h, kind,
+                                         prm[S.P_LAM_FLOOR], d["lc"], d["gradv"]),
+        "deformation (F, F_hg)": lambda: (eq.update_deformation(sc["F"], sc["rho"], d["gradv"], dt),
+                                          eq.update_deformation(sc["F_hg"], sc["rho"], d["gradv"],
+                                                                dt)),
+        "material": lambda: S.material_update(d["F_old"], d["F"], sc["stress"], sc["shat"],
+                                              sc["mstate"], sc["fstate"], d["phase"],
+                                              d["m_phys"], d["rho"], d["props_fibre"],
+                                              d["props_matrix"], d["props_ehm"], d["w_pl"],
+                                              d["w_dmg"], d["bad"]),
+        "rhs (forces)": lambda: eq.rhs_dir(x, v, d["m_phys"], d["rho"], d["stress"], d["lc"],
+                                           d["gradv"], d["c"], d["start"], nb, h, kind,
+                                           prm[S.P_ALPHA], prm[S.P_BETA], prm[S.P_ETA],
+                                           int(prm[S.P_AV_MODE]), int(prm[S.P_TC_MODE]),
+                                           prm[S.P_TC_COEF], int(prm[S.P_TS_N]), prm[S.P_W_DP],
+                                           d["x_ref"], F_ref, d["e_hg"], d["hg_shape"],
+                                           prm[S.P_HG_DIR] > 0.0, prm[S.P_AV_DIR] > 0.0, f2,
+                                           sc["fterm"],
+                                           d["p_stress"], d["p_visc"], d["p_ts"], *rhs_args),
+        "stable dt (+hourglass)": lambda: (stable_dt(h, d["c"], v, d["accel"], prm[S.P_ALPHA],
+                                                     prm[S.P_BETA], prm[S.P_CFL],
+                                                     prm[S.P_CFL_A]),
+                                           hg_dt()),
+    }
+    n = st.n_nodes
+    reps = max(5, steps // 10)
+    total = 0.0
+    for name, fn in passes.items():
+        fn()
+        best = np.inf
+        for _ in range(reps):
+            t0 = time.perf_counter()
+            fn()
+            best = min(best, time.perf_counter() - t0)
+        if name != "lists (rebuild)":
+            total += best
+        print(f"    {name:24s} {best * 1e3:8.3f} ms/call  {best / n * 1e9:7.1f} ns/particle",
+              flush=True)
+    t0 = time.perf_counter()
+    advance(st, E, data, reps)
+    step = (time.perf_counter() - t0) / reps
+    print(f"    {'full step':24s} {step * 1e3:8.3f} ms/step; the passes above (without the "
+          f"rebuild) {total * 1e3:.3f} ms; the rest (engine, sums, rebuilds) "
+          f"{(step - total) * 1e3:.3f} ms (mean, not best: includes the load)", flush=True)
 
 
 if __name__ == "__main__":

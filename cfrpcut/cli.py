@@ -128,20 +128,21 @@ def run(
 ) -> None:
     """Run one case and write OUT/<name>.h5.
 
-    SPH 2D runs the solver; other methods write the scene only. Checkpoints are written to
+    2D cases run the SPH or FEM solver; 3D cases write the scene only. Checkpoints are written to
     OUT/.<name>.ckpt/ (the first within a minute of stepping); Ctrl-C or SIGTERM writes one
     and exits 130 / 143; `--resume` continues from it (docs/checkpoints.md).
 
     Example: cfrpcut run configs/quickstart.yaml --out results --set method.spacing_um=1.5
     """
     from cfrpcut.checkpoint import RunInterrupted
-    from cfrpcut.runner import SOLVER_STATUS, RunError, run_case
+    from cfrpcut.runner import SCENE_ONLY_STATUS, RunError, run_case, solver_for
 
     case = _load(config, set_)
     out_dir = out if out is not None else Path(case.output.directory)
     for line in _case_lines(case):
         typer.echo(line)
-    typer.echo(f"note: {SOLVER_STATUS}")
+    if solver_for(case) == "none":
+        typer.echo(f"note: {SCENE_ONLY_STATUS}")
     try:
         path = run_case(case, out_dir, resume=resume)
     except (RunError, ConfigError) as e:

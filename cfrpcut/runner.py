@@ -24,8 +24,6 @@ import numpy as np
 
 from cfrpcut.config import Case, case_to_yaml
 
-SOLVER_STATUS = ("2D: the SPH and FEM solvers run; 3D: scene only, no solver yet "
-                 "(CFRPCUT_SOLVER=none: scene only for every method)")
 SCENE_ONLY_STATUS = "scene only: no solver is wired in yet for this method"
 
 
@@ -118,7 +116,7 @@ def check_free_space(out_dir: Path, needed: int, what: str = "the result needs")
                        f"{needed / 1e6:.0f} MB (output.n_frames, output.history_interval_steps)")
 
 
-def _solver_for(case: Case) -> str:
+def solver_for(case: Case) -> str:
     if os.environ.get("CFRPCUT_SOLVER", "").lower() == "none":
         return "none"
     if case.dimension == 2:
@@ -225,7 +223,7 @@ def run_case(case: Case, out_dir: str | Path, *, resume: bool = False, progress=
         resume_meta = C.clean_stale(case, d, path, hdf5.partial_path(path), resume, _say)
     except C.CheckpointError as e:
         raise RunError(str(e)) from None
-    kind = _solver_for(case)
+    kind = solver_for(case)
     if kind != "none":  # the result and its checkpoint (removed at the end)
         check_free_space(d, estimate_result_bytes(case, scene) + estimate_checkpoint_bytes(case, scene),
                          "the result and its checkpoint need")

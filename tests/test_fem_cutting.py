@@ -1,7 +1,9 @@
 """Short FEM cutting runs end to end (issue 6): the whole 2D FEM step on the shared engine.
 
 A tiny workpiece (depth of cut 4 µm, 3 µm of cut, 8 µm micro zone at a 1 µm seed, 5 µm of
-EHM below: ~140 quads, a few dozen cohesive elements, ~6000 steps), at θ = 0° and 90°: the
+EHM below: 140–200 quads, a few dozen cohesive elements, 6000–9500 steps), at θ = 0, 45, 90
+and 135° (the issue's four angles; at 45° and 135° elements outside the scene's workpiece or
+EHM in the tool's path are clipped before the run, docs/fem.md "Clip"): the
 fibre-conforming micro zone tied to its EHM zone, cohesive interfaces, element deletion by
 the shared kernels' criteria, the rigid tool through the engine. Checked: no NaN, the run
 reaches its end, penetration below half a seed, Fc > 0 wherever the tool touches, the energy
@@ -10,7 +12,7 @@ reported against internal, an element removed at the step its criterion fires wi
 cohesive neighbours failed by connectivity and its lone nodes frozen out of contact, the
 same history on 1 and 2 threads, and a result file with the FE connectivity.
 
-About 3 s per run once Numba's cache is warm (the first compile of the FEM step takes ~2 min
+1–3 s per run once Numba's cache is warm (the first compile of the FEM step takes ~2 min
 on the loaded 2-core machine).
 """
 
@@ -52,7 +54,7 @@ def run_small(theta, threads=None):
     return model, st.history_dict()
 
 
-@pytest.fixture(scope="module", params=[0.0, 90.0])
+@pytest.fixture(scope="module", params=[0.0, 45.0, 90.0, 135.0])
 def cut(request):
     return request.param, *run_small(request.param)
 
@@ -74,12 +76,16 @@ def test_penetration_below_half_a_seed(cut):
 
 
 def test_cutting_force_positive_in_contact(cut):
-    """Fc = −F·x (DESIGN.md) must be positive wherever the tool touches the workpiece (the
-    material resists the tool's advance), and the tool must touch it for a good part of the run."""
+    """Fc = −F·x (DESIGN.md) must be positive wherever the tool presses on the workpiece (the
+    material resists the tool's advance), and the tool must touch it for a good part of the run.
+    A node exactly on the tool surface counts as a contact with zero force (at 135° the first
+    sample touches the top corner with zero penetration): Fc ≥ 0 in every contact sample, and
+    > 0 in all but 1 % of them."""
     theta, model, h = cut
     c = h["n_contact"] > 0
     assert np.count_nonzero(c) > 0.3 * c.size
-    assert np.all(h["Fc_N"][c] > 0.0)
+    assert np.all(h["Fc_N"][c] >= 0.0)
+    assert np.count_nonzero(h["Fc_N"][c] > 0.0) >= 0.99 * np.count_nonzero(c)
     assert np.all(h["Fc_N"][~c] == 0.0)
     print(f"theta={theta}: Fc mean in contact {np.mean(h['Fc_N'][c]) * 1e-3:.3f} N/mm, "
           f"Ft mean {np.mean(h['Ft_N'][c]) * 1e-3:.3f} N/mm")
@@ -137,11 +143,12 @@ def test_element_removed_at_its_step_and_cohesive_neighbours_fail(theta):
           f"{int(touches_dead.sum())} cohesive failed by connectivity, {int(lone.sum())} node(s) frozen")
 
 
-def test_same_history_on_one_and_two_threads():
+@pytest.mark.parametrize("theta", [0.0, 45.0, 90.0, 135.0])
+def test_same_history_on_one_and_two_threads(theta):
     if numba.config.NUMBA_NUM_THREADS < 2:
         pytest.skip("needs 2 threads")
-    _, h1 = run_small(90.0, threads=1)
-    _, h2 = run_small(90.0, threads=2)
+    _, h1 = run_small(theta, threads=1)
+    _, h2 = run_small(theta, threads=2)
     for k in h1:
         assert np.array_equal(h1[k], h2[k]), k
 
@@ -173,3 +180,28 @@ def test_run_fem_writes_history_frames_summary(tmp_path):
         assert not np.all(last["element_alive"][:])          # deleted elements show
     xp = write_xdmf(path)
     assert "Quadrilateral" in xp.read_text()
+
+
+@pytest.mark.parametrize("source", ["small-45", "small-135", "configs/fem-2d-45deg.yaml",
+                                    "configs/fem-2d-135deg.yaml"])
+def test_clip_leaves_no_material_under_the_tool_start_and_no_ehm_in_its_path(source):
+    """docs/fem.md "Clip": for θ ≠ 0, 90 the parallelogram micro zone and the EHM end triangles
+    reach where the scene has no workpiece (left of x0, under the tool's start) or put EHM in
+    the tool's path; after the clip no live node is left of x0 above y_keep, no live EHM node
+    is above y_keep before the micro box end, and every remaining tie slave hangs on live
+    masters. The shipped 45° and 135° configs build (the coarser EHM tie face)."""
+    from cfrpcut.config import load_case
+    case = small_case(float(source.split("-")[1])) if source.startswith("small") else load_case(source)
+    model = build_model(case)
+    st, d, sc = model.state, model.state.method, model.scene
+    assert model.n_clipped > 0
+    x_um = st.x * 1e6
+    tol = 1e-6
+    y_keep = -sc.depth_um - SEED_UM
+    live = d["node_live"]
+    assert not np.any(live & (x_um[:, 0] < sc.micro_zone.x0 - tol) & (x_um[:, 1] > y_keep + tol))
+    ehm = st.ehm > 0
+    assert not np.any(ehm & (x_um[:, 1] > y_keep + tol) & (x_um[:, 0] < sc.micro_zone.x1 - tol))
+    assert np.all(st.active[~live] == 0)
+    w = d["t_weights"] > 0.0
+    assert np.all(live[d["t_masters"]] | ~w)

@@ -83,12 +83,37 @@ def test_tie_interpolates_affine_fields_and_conserves_force_and_mass():
 
 
 @njit(cache=True)
+def _internal_forces(x, v, quads, b0, gamma0, k_hg, c_hgv, alive, ptr, inc_e, inc_c, lam, mu,
+                     F, s, fe, e_hg, p_hgv, f_all):
+    """Element internal forces (stress + stiffness hourglass) gathered per node, slaves
+    included (before the tie moves them onto the masters)."""
+    quad.deformation_gradient(x, quads, b0, F)
+    elastic_stress(F, lam, mu, s)
+    quad.element_forces(x, v, quads, s, gamma0, k_hg, c_hgv, alive, fe, e_hg, p_hgv)
+    quad.gather_nodal_forces(fe, ptr, inc_e, inc_c, f_all)
+
+
+@njit(cache=True)
 def _tied_block_run(X, quads, b0, gamma0, k_hg, c_hgv, alive, area0, ptr, inc_e, inc_c, mass, free,
                     slaves, masters, weights, m_ptr, m_nodes, m_es, m_ew, top, bot, pin, u_top,
-                    T_ramp, dt, n_steps, k_ramp_end, lam, mu):
-    """Central differences: top pulled by u_top with a cos ramp over T_ramp, bottom on rollers,
-    one bottom node pinned in x; light damping after the ramp. Returns the final x, v and, at
-    the end of the (undamped) ramp: external work, kinetic, strain and hourglass energy."""
+                    T_ramp, dt, n_steps, k_ramp_end, lam, mu, gather_weight_error):
+    """Leapfrog (central differences): top pulled by u_top with a cos ramp over T_ramp (its y
+    DOF driven), bottom on rollers (y driven), one bottom node pinned in x; light damping after
+    the ramp. Returns the final x, v and, at the end of the (undamped) ramp: the external work,
+    kinetic energy, internal work, strain energy and hourglass energy.
+
+    Work accounting, exact for the leapfrog step (docs/fem.md "Tie"): with f_k the internal
+    force at x_k and Δx_k = x_{k+1} − x_k,
+      internal work  W_int = Σ_k ½ (f_k + f_{k+1})·Δx_k over *every* node, slaves included,
+                     from the element forces before the tie gathers them;
+      external work  W_ext = Σ_k ½ (f_k + f_{k+1})·Δx_k over the driven DOFs (the reaction
+                     of a massless driver), from the gathered forces;
+      kinetic energy KE_N  = Σ_free ½ m v_{N−½}·v_{N+½} (free DOFs).
+    For the free DOFs m (v_{k+½} − v_{k−½}) = −dt f_k telescopes to KE_N = −Σ_free trapezoid,
+    so W_ext = KE + W_int holds to round-off *if and only if* the gathered forces do the same
+    work on the masters as the element forces on the slaves, i.e. the tie does no work.
+    gather_weight_error: a relative error put on the gathering weights only (0 in the real
+    test; ≠ 0 shows that the balance detects a tie that does work)."""
     n, m = X.shape[0], quads.shape[0]
     x = X.copy()
     v = np.zeros_like(X)
@@ -97,16 +122,29 @@ def _tied_block_run(X, quads, b0, gamma0, k_hg, c_hgv, alive, area0, ptr, inc_e,
     fe = np.empty((m, 4, 2))
     e_hg = np.empty(m)
     p_hgv = np.empty(m)
-    f = np.empty_like(X)
+    f_all = np.zeros_like(X)
+    f_all_new = np.zeros_like(X)
+    f = np.zeros_like(X)
+    f_new = np.zeros_like(X)
+    dx = np.zeros_like(X)
+    mew = m_ew * (1.0 + gather_weight_error)
+    drive_y = np.zeros(n, np.bool_)
+    drive_x = np.zeros(n, np.bool_)
+    for i in top:
+        drive_y[i] = True
+    for i in bot:
+        drive_y[i] = True
+    drive_x[pin] = True
+    _internal_forces(x, v, quads, b0, gamma0, k_hg, c_hgv, alive, ptr, inc_e, inc_c, lam, mu,
+                     F, s, fe, e_hg, p_hgv, f_all)
+    f[:, :] = f_all
+    tie.tie_gather(f, slaves, m_ptr, m_nodes, m_es, mew)
     w_ext = 0.0
+    w_int = 0.0
+    w_ext_ramp = w_int_ramp = 0.0
     ke = se = ehg = 0.0
     for k in range(n_steps):
         tk = (k + 1) * dt
-        quad.deformation_gradient(x, quads, b0, F)
-        elastic_stress(F, lam, mu, s)
-        quad.element_forces(x, v, quads, s, gamma0, k_hg, c_hgv, alive, fe, e_hg, p_hgv)
-        quad.gather_nodal_forces(fe, ptr, inc_e, inc_c, f)
-        tie.tie_gather(f, slaves, m_ptr, m_nodes, m_es, m_ew)
         for i in range(n):
             if free[i]:
                 v[i, 0] -= dt * f[i, 0] / mass[i]
@@ -114,52 +152,65 @@ def _tied_block_run(X, quads, b0, gamma0, k_hg, c_hgv, alive, area0, ptr, inc_e,
         vy_top = 0.0
         if tk < T_ramp:
             vy_top = u_top * 0.5 * math.pi / T_ramp * math.sin(math.pi * tk / T_ramp)
-        r = 0.0
         for i in top:
             v[i, 1] = vy_top
-            r += f[i, 1]                  # the reaction: the internal force at the driven node
         for i in bot:
             v[i, 1] = 0.0
         v[pin, 0] = 0.0
         tie.tie_interpolate(v, slaves, masters, weights)
-        w_ext += r * dt * vy_top
         for i in range(n):
-            x[i, 0] += dt * v[i, 0]
-            x[i, 1] += dt * v[i, 1]
-        tie.tie_interpolate(x, slaves, masters, weights)
+            dx[i, 0] = dt * v[i, 0]
+            dx[i, 1] = dt * v[i, 1]
+            x[i, 0] += dx[i, 0]
+            x[i, 1] += dx[i, 1]
+        _internal_forces(x, v, quads, b0, gamma0, k_hg, c_hgv, alive, ptr, inc_e, inc_c, lam, mu,
+                         F, s, fe, e_hg, p_hgv, f_all_new)
+        f_new[:, :] = f_all_new
+        tie.tie_gather(f_new, slaves, m_ptr, m_nodes, m_es, mew)
+        for i in range(n):
+            w_int += 0.5 * ((f_all[i, 0] + f_all_new[i, 0]) * dx[i, 0]
+                            + (f_all[i, 1] + f_all_new[i, 1]) * dx[i, 1])
+            if drive_x[i]:
+                w_ext += 0.5 * (f[i, 0] + f_new[i, 0]) * dx[i, 0]
+            if drive_y[i]:
+                w_ext += 0.5 * (f[i, 1] + f_new[i, 1]) * dx[i, 1]
+        f_all[:, :] = f_all_new
+        f[:, :] = f_new
         if k == k_ramp_end:
-            # undamped so far: external work = kinetic + strain + hourglass energy (slaves are
-            # massless, their mass is on the masters, and the tie forces do no work)
-            quad.deformation_gradient(x, quads, b0, F)
-            elastic_stress(F, lam, mu, s)
-            quad.element_forces(x, v, quads, s, gamma0, k_hg, c_hgv, alive, fe, e_hg, p_hgv)
+            # undamped so far; KE_N = ½ m v_{N−½}·v_{N+½} on the free DOFs (v_{N+½} is the
+            # next step's velocity before any prescription: the free update only)
+            for i in range(n):
+                if free[i]:
+                    for c in range(2):
+                        if (c == 0 and not drive_x[i]) or (c == 1 and not drive_y[i]):
+                            vn = v[i, c] - dt * f[i, c] / mass[i]
+                            ke += 0.5 * mass[i] * v[i, c] * vn
             for e in range(m):
                 exx = F[e, 0, 0] - 1.0
                 eyy = F[e, 1, 1] - 1.0
                 gxy = F[e, 0, 1] + F[e, 1, 0]
                 se += 0.5 * (s[e, 0] * exx + s[e, 1] * eyy + s[e, 3] * gxy) * area0[e]
                 ehg += e_hg[e]
-            for i in range(n):
-                ke += 0.5 * mass[i] * (v[i, 0] ** 2 + v[i, 1] ** 2)
+            w_ext_ramp = w_ext
+            w_int_ramp = w_int
         if tk > T_ramp:               # damp only after the ramp, to settle the static state
             for i in range(n):
                 v[i, 0] *= 1.0 - 0.01
                 v[i, 1] *= 1.0 - 0.01
-    return x, v, w_ext, ke, se, ehg
+    return x, v, w_ext_ramp, ke, w_int_ramp, se, ehg
 
 
-@pytest.mark.parametrize("kind", ["below-90", "workpiece-45"])
-def test_tied_block_carries_uniform_stress_and_the_tie_does_no_work(kind):
-    # one isotropic material (the matrix) in both zones: the exact solution of a block on
-    # rollers pulled at its top is affine, σ_yy = E/(1 − ν²) ε_yy, σ_xx = 0 (plane strain),
-    # and the tie reproduces affine fields exactly, so any error is the tie's (or the loop's).
-    # "workpiece-45": a parallelogram micro zone in a rectangle of EHM, tied on three sides.
+def _tied_block(kind):
     if kind == "below-90":
         micro = fm.micro_zone_mesh(90.0, 20.0, 10.0, 1.0, 0.3)
         tz = fm.two_zone_mesh(micro, 20.0, top_size_um=2.0, max_size_um=4.0)
     else:
         micro = fm.micro_zone_mesh(45.0, 16.0, 8.0, 1.0, 0.3)
         tz = fm.workpiece_mesh(micro, 12.0, top_size_um=2.0, max_size_um=4.0)
+    return tz
+
+
+def _run_tied_block(tz, gather_weight_error=0.0, ramps=4.0):
     msh = tz.mesh
     X = msh.nodes_m
     n, m = len(X), msh.n_elements
@@ -179,15 +230,29 @@ def test_tied_block_carries_uniform_stress_and_the_tie_does_no_work(kind):
     quad.characteristic_length(X, model.quads, L)
     dt = 0.5 * L.min() / c
     T_ramp = 10 * H / c                                   # 10 wave transits: quasi-static
-    n_steps = int(4 * T_ramp / dt)
+    n_steps = int(ramps * T_ramp / dt)
     k_ramp_end = int(T_ramp / dt)
     top_i, bot_i = np.flatnonzero(top), np.flatnonzero(bot)
-    x, v, w_ext, ke, se, ehg = _tied_block_run(
+    x, v, w_ext, ke, w_int, se, ehg = _tied_block_run(
         X, model.quads, model.b0, model.gamma0, model.k_hg, model.c_hgv, model.alive, model.area0,
         model.ptr, model.inc_elem, model.inc_corner, mass[:, 0].copy(), free,
         t.slaves, t.masters, t.weights, t.m_ptr, t.m_nodes, t.m_entry_slave, t.m_entry_weight,
-        top_i, bot_i, pin, eps * H, T_ramp, dt, n_steps, k_ramp_end, LAM_M, MU_M)
-    balance = (w_ext, ke + se + ehg)
+        top_i, bot_i, pin, eps * H, T_ramp, dt, n_steps, k_ramp_end, LAM_M, MU_M,
+        gather_weight_error)
+    return model, x, eps, dict(w_ext=w_ext, ke=ke, w_int=w_int, se=se, ehg=ehg, dt=dt, T_ramp=T_ramp)
+
+
+@pytest.mark.parametrize("kind", ["below-90", "workpiece-45"])
+def test_tied_block_carries_uniform_stress_and_the_tie_does_no_work(kind):
+    # one isotropic material (the matrix) in both zones: the exact solution of a block on
+    # rollers pulled at its top is affine, σ_yy = E/(1 − ν²) ε_yy, σ_xx = 0 (plane strain),
+    # and the tie reproduces affine fields exactly, so any error is the tie's (or the loop's).
+    # "workpiece-45": a parallelogram micro zone in a rectangle of EHM, tied on three sides.
+    tz = _tied_block(kind)
+    t = tz.tie
+    X = tz.mesh.nodes_m
+    n = len(X)
+    model, x, eps, b = _run_tied_block(tz)
     m = model.quads.shape[0]
     F = np.empty((m, 2, 2))
     s = np.empty((m, 6))
@@ -211,9 +276,27 @@ def test_tied_block_carries_uniform_stress_and_the_tie_does_no_work(kind):
     tie.tie_gather(g, t.slaves, t.m_ptr, t.m_nodes, t.m_entry_slave, t.m_entry_weight)
     p_masters = float(np.sum(g * vv))
     assert abs(p_slaves - p_masters) < 1e-12 * (abs(p_slaves) + 1.0)
-    w, e = balance
-    print("energy residual / external work:", abs(w - e) / w)
-    # the work sum (force at x_k times the step's displacement) and the half-step offset of v
-    # in the kinetic energy are first order in dt/T_ramp: a few times dt/T_ramp (~1e-3) bounds
-    # the residual; a tie that did work (e.g. a non-nested master face) shows up as a drift
-    assert w > 0 and abs(w - e) < 5.0 * dt / T_ramp * w
+    # the dynamic run's energy balance with the leapfrog-exact work sums (_tied_block_run):
+    # W_ext = KE + W_int to round-off when the tie does no work. 1e-6 of the external work is
+    # the issue's bound; round-off of ~1e5 steps of sums is ~1e-12 relative (measured below).
+    res = abs(b["w_ext"] - b["ke"] - b["w_int"]) / b["w_ext"]
+    # the internal work is stored as strain + hourglass energy: the small-strain potential
+    # differs from the work of the current-geometry forces by O(ε) = 1e-4 (geometric terms),
+    # and the trapezoid path integral by O((dt/T_ramp)²) ~ 1e-6
+    stored = abs(b["w_int"] - b["se"] - b["ehg"]) / b["w_int"]
+    print(f"{kind}: tie energy residual / external work = {res:.2e}; "
+          f"(W_int − strain − hourglass) / W_int = {stored:.2e}; "
+          f"KE / W_ext = {b['ke'] / b['w_ext']:.2e}; dt/T_ramp = {b['dt'] / b['T_ramp']:.2e}")
+    assert b["w_ext"] > 0 and res < 1e-6
+    assert stored < 1e-3
+
+
+def test_energy_balance_detects_a_tie_that_does_work():
+    # the same balance with the gathering weights 1 % off the interpolation weights (forces
+    # moved to the masters no longer match the slaves' motion): the residual must show it,
+    # so the 1e-6 bound above is a real test of the tie
+    tz = _tied_block("below-90")
+    _, _, _, b = _run_tied_block(tz, gather_weight_error=0.01, ramps=1.05)
+    res = abs(b["w_ext"] - b["ke"] - b["w_int"]) / b["w_ext"]
+    print(f"1 % gathering error: residual / external work = {res:.2e}")
+    assert res > 1e-4

@@ -21,7 +21,7 @@ per unit width; P = the measured tip reaction. Tolerances:
   1/8² ≈ 1.6 % of the total, the hourglass potential only a κ-fraction of it.
 
 Time scale: the lowest mode with both ends held (clamped–pinned, λ² = 15.42) has period
-T_cp ≈ 14 400 stable steps here, independent of a uniform mass scaling (which lengthens T_cp
+T_cp ≈ 8 500 stable steps here (cfl 0.8), independent of a uniform mass scaling (which lengthens T_cp
 and dt by the same √f) — so no mass scaling is used. The ramp lasts 3 T_cp: for a mode of period T the
 inertial lag under the cycloid's acceleration is of order (T/T_r)²/(2π) ≈ 2 % during the
 ramp and vanishes with the acceleration at its end (what remains is a free vibration of
@@ -31,9 +31,11 @@ the element frequencies (measured swing ~1.5 × its mean during the hold, with a
 energy of only ~3e-4 of the stored one), so a sparse sample of it would alias: hence the
 per-step average, and a second, independent estimate from the stored energy ½Kδ² (hold
 mean of internal + hourglass energy less the mean kinetic energy). No damping besides the
-method's own linear bulk viscosity (b1 = 0.06). Measured: δ/δ_EB = 1.014 (reaction),
-1.013 (energy), hourglass/internal = 0.002; ~58 000 steps of 640 elements, ~20 s on one
-thread of the shared machine once Numba's cache is warm.
+method's own bulk viscosity at the case defaults (b1 = 0, b2 = 1.2: none for this smooth
+motion). Measured with the defaults (cfl 0.8, κ = 0.1): δ/δ_EB = 1.010 (reaction), 1.011
+(energy), hourglass/internal = 0.004; ~34 000 steps of 640 elements, ~20 s on one thread
+of the shared machine once Numba's cache is warm (with cfl 0.5, κ = 0.05, b1 = 0.06: 1.014,
+1.013, 0.002).
 """
 
 import math

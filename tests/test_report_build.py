@@ -3,7 +3,7 @@
 The results are written by `write_result` with real scenes (build_scene) and synthetic
 histories whose steady means are known exactly: a constant plus a sawtooth of the
 microstructure period p(θ), whose mean over whole periods is the constant (the window of
-report/steady.py is whole p-blocks). SPH frames are a 1 µm lattice with a flat machined
+analysis/steady.py is whole p-blocks). SPH frames are a 1 µm lattice with a flat machined
 surface at a known height behind the tool, damage down to a known depth and the removed
 material put into detached chip blocks (three → segmented, one → continuous).
 """

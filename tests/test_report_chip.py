@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from cfrpcut.report.chip import classify, morphology_fem, morphology_sph
-from cfrpcut.report.surface import bottom_anchor
+from cfrpcut.analysis.surface import bottom_anchor
 from cfrpcut.scene.tool import ToolProfile
 
 S = 1.0

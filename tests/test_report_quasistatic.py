@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from cfrpcut.report.quasistatic import (
+from cfrpcut.analysis.quasistatic import (
     energy_balance_error,
     energy_residual,
     ke_over_ie,

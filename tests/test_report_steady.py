@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from cfrpcut.report.steady import (
+from cfrpcut.analysis.steady import (
     block_means,
     default_transient_um,
     steadiness,
@@ -126,7 +126,7 @@ def test_rejects_bad_input():
 
 
 def test_force_summary_from_history():
-    from cfrpcut.report.steady import force_summary
+    from cfrpcut.analysis.steady import force_summary
 
     x = np.linspace(0.0, 100.0, 4001)
     phase = (x / P0_UM) % 1.0

@@ -1,11 +1,13 @@
-"""Bouncing back / actual depth of cut / recovery on synthetic particle and FE fields."""
+"""Bouncing back / actual depth of cut / recovery / damage depth on synthetic particle and FE
+fields (cfrpcut.analysis.surface), and the run-time
+monitor that applies them to the frames of a run (cfrpcut.analysis.monitor)."""
 
 import math
 
 import numpy as np
 import pytest
 
-from cfrpcut.report.surface import (
+from cfrpcut.analysis.surface import (
     bottom_anchor,
     connected_to,
     damage_depth_um,
@@ -259,7 +261,7 @@ def test_damage_depth():
 
 
 def test_measure_from_a_result_frame_matches_arrays():
-    from cfrpcut.report.surface import measure_sph_frame
+    from cfrpcut.analysis.surface import measure_sph_frame
 
     bb = 2.7
     pos = np.vstack([workpiece(TOOL_Y + bb), loose_debris(TOOL_Y + bb)])
@@ -277,3 +279,154 @@ def test_measure_from_a_result_frame_matches_arrays():
     # a deleted (not alive) debris fragment changes nothing; the surface particles do
     frame["alive"][: 10] = False
     assert measure_sph_frame(frame, scene, attrs).bouncing_back_um == pytest.approx(bb, abs=1e-6)
+
+
+SCENE = {"tool_start_um": np.array([-25.0, TOOL_Y])}
+ATTRS = {"resolution_um": S, "clearance_deg": GAMMA, "edge_radius_um": R_EDGE, "tool_contact_x_um": -5.0,
+         "depth_um": DEPTH, "cutting_plane_y_um": TOOL_Y}
+
+
+def test_run_monitor_flags_convergence_only_once_the_frames_are_stationary():
+    """The run-time path: synthetic SPH frames (a surface relaxing as A e^{-x/λ}, loose debris
+    above) through the monitor the solvers use; the flag after each frame is the closed form's."""
+    from cfrpcut.analysis.monitor import SurfaceMonitor
+    from cfrpcut.analysis.surface import damage_depth_sph_frame, measure_sph_frame
+
+    mon = SurfaceMonitor(lambda fr: (measure_sph_frame(fr, SCENE, ATTRS), damage_depth_sph_frame(fr, ATTRS)), SCENE)
+    travel = np.arange(60.0, 96.0, 1.0)  # the tool's x per frame; the tool stays put in the
+    a, lam = 2.0, 5.0                   # scene frame of `workpiece`, its travel is the frame's x
+    flags = []
+    for k, x in enumerate(travel):
+        h = TOOL_Y + 3.0 - a * np.exp(-(x - travel[0]) / lam)
+        pos = np.vstack([workpiece(h), loose_debris(h)])
+        # the tool at TOOL_X in the particles' frame: shift the particles instead of the tool
+        shift = x - TOOL_X
+        fr = {"step": 100 * k, "position_m": (pos + [shift, 0.0]) * 1e-6, "tool_x_m": x * 1e-6,
+              "damage": np.zeros(pos.shape[0])}
+        mon.observe(fr)
+        assert mon.records[-1].surface.bouncing_back_um == pytest.approx(h - TOOL_Y, abs=0.05 * S)
+        flags.append(mon.recovery_converged())
+    x0 = travel[0]
+    expected = [(x - x0 >= 10.0) and a * math.exp(-(x - 10.0 - x0) / lam) * (1.0 - math.exp(-10.0 / lam)) < 0.2
+                for x in travel]
+    assert flags == expected and not flags[20] and flags[21]
+    assert mon.records[-1].damage_depth_um == 0.0 and mon.note is None
+
+
+def test_damage_depth_of_an_sph_frame_ignores_loose_and_intact_particles():
+    from cfrpcut.analysis.surface import damage_depth_sph_frame
+
+    pos = np.vstack([workpiece(TOOL_Y + 2.0), loose_debris(TOOL_Y + 2.0)])
+    dmg = np.zeros(pos.shape[0])
+    n_wp = workpiece(TOOL_Y + 2.0).shape[0]
+    deep = np.argmin(np.abs(pos[:n_wp, 0] - 30.3) + np.abs(pos[:n_wp, 1] - (TOOL_Y - 7.5)))
+    dmg[deep] = 1.0
+    dmg[n_wp:] = 1.0  # the loose debris is damaged too, and lies above: it must not count
+    fr = {"position_m": pos * 1e-6, "damage": dmg}
+    # the deepest damaged particle's centre 7.5 below the cutting plane, its material 0.5 more
+    assert damage_depth_sph_frame(fr, ATTRS) == pytest.approx(8.0, abs=1e-9)
+    dmg[deep] = 0.4  # below the damage threshold (0.5): intact
+    assert damage_depth_sph_frame(fr, ATTRS) == 0.0
+
+
+def two_layer_fem():
+    """An FE bulk block and an upper layer meshed on their own (duplicated interface nodes),
+    joined by a row of cohesive elements; the upper layer's top is the machined surface."""
+    h = 1.0
+    y_if = TOOL_Y + 1.0  # the interface, 1 µm above the tool's lowest point
+    lower, el_lo = quad_mesh(100, 10, 0.0, y_if - 10.0, h)
+    upper, el_up = quad_mesh(100, 2, 0.0, y_if, h)  # its top at y_if + 2
+    off = lower.shape[0]
+    pos = np.vstack([lower, upper])
+    quads = np.vstack([el_lo, el_up + off])
+    top_lo = np.nonzero(np.isclose(lower[:, 1], y_if))[0]
+    bot_up = off + np.nonzero(np.isclose(upper[:, 1], y_if))[0]
+    coh = np.column_stack([top_lo[:-1], top_lo[1:], bot_up[1:], bot_up[:-1]])
+    return pos, quads, coh, y_if
+
+
+def test_fem_frame_connects_the_layers_through_the_cohesive_links_only():
+    from cfrpcut.analysis.surface import damage_depth_fem_frame, measure_fem_frame
+
+    pos, quads, coh, y_if = two_layer_fem()
+    fr = {"position_m": pos * 1e-6, "elements": quads, "element_alive": np.ones(quads.shape[0], bool),
+          "tool_x_m": TOOL_X * 1e-6, "damage": np.zeros(pos.shape[0])}
+    # without the links the upper layer is a loose piece: the surface is the lower block's top
+    m0 = measure_fem_frame(fr, SCENE, ATTRS)
+    assert m0.bouncing_back_um == pytest.approx(y_if - TOOL_Y, abs=1e-12)
+    # intact cohesive elements tie it to the bulk: the surface is its top, 2 µm higher
+    m1 = measure_fem_frame(fr, SCENE, ATTRS, coh, np.ones(coh.shape[0], bool))
+    assert m1.bouncing_back_um == pytest.approx(y_if + 2.0 - TOOL_Y, abs=1e-12)
+    # failed cohesive elements: loose again
+    m2 = measure_fem_frame(fr, SCENE, ATTRS, coh, np.zeros(coh.shape[0], bool))
+    assert m2.bouncing_back_um == pytest.approx(m0.bouncing_back_um, abs=1e-12)
+    # a tie triple (slave, master, master) links as well: one upper node tied to the block
+    tie = np.array([[coh[40, 3], coh[40, 0], coh[40, 1], -1]])
+    m3 = measure_fem_frame(fr, SCENE, ATTRS, tie, np.ones(1, bool))
+    assert m3.bouncing_back_um == pytest.approx(m1.bouncing_back_um, abs=1e-12)
+    # damage depth: a deleted element 3 rows below the interface, and a debonded interface node
+    el_alive = np.ones(quads.shape[0], bool)
+    row = np.isclose(pos[quads[:, 0], 1], y_if - 3.0) & np.isclose(pos[quads[:, 0], 0], 30.0)
+    k = int(np.nonzero(row)[0][0])
+    el_alive[k] = False
+    fr_d = {**fr, "element_alive": el_alive}
+    # deepest node of the deleted element: y_if − 3, i.e. 2 µm below the cutting plane (TOOL_Y)
+    assert damage_depth_fem_frame(fr_d, ATTRS, coh, np.ones(coh.shape[0], bool)) == pytest.approx(2.0)
+    # an element absent from the start (removed with the mesh, frame 0 has it dead) is no damage
+    assert damage_depth_fem_frame(fr_d, ATTRS, coh, np.ones(coh.shape[0], bool), element_alive0=el_alive) == 0.0
+    dmg = np.zeros(pos.shape[0])
+    dmg[coh[10, 0]] = 0.9  # a debonded interface node, above the cutting plane: depth 0
+    assert damage_depth_fem_frame({**fr, "damage": dmg}, ATTRS, coh, np.ones(coh.shape[0], bool)) == 0.0
+
+
+def test_fem_surface_walk_is_not_stopped_by_a_coarse_ehm_mesh_below():
+    """A micro mesh (1 µm) tied on a coarse EHM mesh (2.5 µm): the column walk's gap limit is
+    1.5 micro seeds, so from the EHM nodes it would stop inside the EHM; EHM nodes (phase 2 in
+    the frames) link the bulk but are not surface candidates."""
+    from cfrpcut.analysis.surface import measure_fem_frame
+
+    y_ehm = TOOL_Y - 6.0
+    ehm, el_e = quad_mesh(40, 4, 0.0, y_ehm - 10.0, 2.5)  # top at y_ehm
+    mic, el_m = quad_mesh(100, 8, 0.0, y_ehm, 1.0)        # top at y_ehm + 8 = TOOL_Y + 2
+    off = ehm.shape[0]
+    pos = np.vstack([ehm, mic])
+    quads = np.vstack([el_e, el_m + off])
+    # tie: each micro bottom node to the two EHM top nodes of the edge it lies on
+    top_e = np.nonzero(np.isclose(ehm[:, 1], y_ehm))[0]
+    top_e = top_e[np.argsort(ehm[top_e, 0])]
+    bot_m = off + np.nonzero(np.isclose(mic[:, 1], y_ehm))[0]
+    j = np.minimum((pos[bot_m, 0] // 2.5).astype(int), top_e.size - 2)
+    tie = np.column_stack([bot_m, top_e[j], top_e[j + 1], -np.ones(bot_m.size, int)])
+    phase = np.r_[np.full(off, 2), np.zeros(mic.shape[0], int)].astype(np.int8)
+    fr = {"position_m": pos * 1e-6, "elements": quads, "element_alive": np.ones(quads.shape[0], bool),
+          "tool_x_m": TOOL_X * 1e-6}
+    no_phase = measure_fem_frame(fr, SCENE, ATTRS, tie, np.ones(tie.shape[0], bool))
+    # bins holding an EHM node column (gaps of 2.5) end their walk on the EHM: far too low
+    assert no_phase.bouncing_back_um < 2.0 - 5.0
+    m = measure_fem_frame({**fr, "phase": phase}, SCENE, ATTRS, tie, np.ones(tie.shape[0], bool))
+    assert m.bouncing_back_um == pytest.approx(2.0, abs=1e-12)
+
+
+def test_anchor_from_frame_0_ignores_a_fragment_fallen_below_the_workpiece():
+    """Without workpiece self-contact a loose fragment can pass below the fixed bottom layer;
+    the lowest nodes of a later frame are then the fragment's. The monitors take the anchor
+    from frame 0 (the fixed layer never moves)."""
+    from cfrpcut.analysis.monitor import sph_monitor_for
+    from cfrpcut.analysis.surface import frame_anchor, measure_sph_frame
+
+    bb = 2.7
+    wp = workpiece(TOOL_Y + bb)
+    frag = block(50.0, 56.0, BOTTOM - 20.0, BOTTOM - 24.0)
+    pos0 = np.vstack([wp, frag + [0.0, 60.0 - BOTTOM + 20.0 + 10.0]])  # frame 0: the fragment above
+    pos1 = np.vstack([wp, frag])                                        # later: fallen below
+    fr0 = {"position_m": pos0 * 1e-6, "tool_x_m": TOOL_X * 1e-6, "damage": np.zeros(pos0.shape[0])}
+    fr1 = {**fr0, "position_m": pos1 * 1e-6}
+    # per frame, the fragment would be the anchor and the workpiece "loose": 50 µm off
+    wrong = measure_sph_frame(fr1, SCENE, ATTRS)
+    assert wrong.bouncing_back_um < bb - 40.0
+    a0 = frame_anchor(fr0, ATTRS)
+    assert measure_sph_frame(fr1, SCENE, ATTRS, anchor=a0).bouncing_back_um == pytest.approx(bb, abs=0.05 * S)
+    mon = sph_monitor_for(SCENE, ATTRS)
+    mon.observe(fr0)
+    mon.observe(fr1)
+    assert mon.records[-1].surface.bouncing_back_um == pytest.approx(bb, abs=0.05 * S)

@@ -1,13 +1,12 @@
 """Short SPH cutting runs end to end (issue 5): the quickstart pipeline on a very small scene.
 
 A 1 µm-spacing workpiece of a few hundred particles (depth of cut 4 µm, 3 µm of cut), the
-shipped kernel, h and artificial viscosity, at θ = 0° and 90°. Checked: no NaN, penetration
-below half a spacing, Fc > 0 once the tool is in the material, the energy residual below 5 %
-of the tool's external work, and the same history on 1 and 2 threads.
-
-Each check runs with the tensile / hourglass control off and with the shipped
-`tensile_control: true` (pair-error control, α_hg = 1, reference updated at each list build;
-without that update the 0° cut blew up near step 3800).
+shipped kernel, h, artificial viscosity and tensile / hourglass control (`tensile_control:
+true`: the pair-error control with the plasticity- and direction-aware stiffness of docs/sph.md),
+at the four fibre angles θ = 0°, 45°, 90°, 135°, and once at 0° with the control off. Checked:
+no NaN, penetration below half a spacing, Fc > 0 once the tool is in the material, the energy
+residual below 5 % of the tool's external work, and bit-identical histories on 1 and 2 threads
+(every angle).
 """
 
 import numba
@@ -44,14 +43,19 @@ def run_small(theta, threads=None, tensile_control=False):
         numba.set_num_threads(old)
     return model, st.history_dict()
 
-@pytest.fixture(scope="module", params=[(0.0, False), (90.0, False), (0.0, True), (90.0, True)],
-                ids=["0deg", "90deg", "0deg-tc", "90deg-tc"])
+ANGLES = (0.0, 45.0, 90.0, 135.0)
+TWO_THREADS = numba.config.NUMBA_NUM_THREADS >= 2
+
+
+@pytest.fixture(scope="module", params=[(a, True) for a in ANGLES] + [(0.0, False)],
+                ids=[f"{int(a)}deg" for a in ANGLES] + ["0deg-off"])
 def cut(request):
     theta, tc = request.param
-    return theta, *run_small(theta, tensile_control=tc)
+    model, h = run_small(theta, threads=2 if TWO_THREADS else 1, tensile_control=tc)
+    return theta, model, h, tc
 
 def test_scene_is_small_and_runs_to_the_end(cut):
-    theta, model, h = cut
+    theta, model, h, _ = cut
     st = model.state
     assert st.n_nodes < 1000
     assert st.time >= model.t_end
@@ -62,7 +66,7 @@ def test_scene_is_small_and_runs_to_the_end(cut):
     assert expected - 1e-12 <= travel <= expected + st.dt * st.par[L.P_SPEED] * 1.01
 
 def test_no_nan(cut):
-    _, model, h = cut
+    _, model, h, _ = cut
     st = model.state
     assert np.all(np.isfinite(st.x)) and np.all(np.isfinite(st.v))
     assert np.all(np.isfinite(st.method["stress"]))
@@ -70,13 +74,13 @@ def test_no_nan(cut):
         assert np.all(np.isfinite(a)), k
 
 def test_penetration_below_half_a_spacing(cut):
-    _, _, h = cut
+    _, _, h, _ = cut
     # the penalty contact's static penetration is ~2 % of the spacing at 3 GPa (docs/engine.md);
     # half a spacing is where a particle would pass between the tool and its neighbours
     assert np.max(h["max_penetration_m"]) < 0.5 * SPACING_UM * 1e-6
 
 def test_cutting_force_positive_in_the_material(cut):
-    _, model, h = cut
+    _, model, h, _ = cut
     # once the tool's reference point is a spacing past first contact, the workpiece pushes
     # the tool back (−x): Fc = −F·x ≥ 0 at every history sample and > 0 at nearly all. A
     # fibre breaking (brittle, instantaneous degradation) can relieve the contact for an
@@ -90,7 +94,7 @@ def test_cutting_force_positive_in_the_material(cut):
     print(f"Fc in the material: mean {fc.mean() * 1e-3:.3f} N/mm, min {fc.min() * 1e-3:.3f} N/mm")
 
 def test_energy_residual_below_5_percent_of_tool_work(cut):
-    _, _, h = cut
+    _, _, h, _ = cut
     w = h["external_tool_J"][-1] - h["external_tool_J"][0]
     assert w > 0.0
     ratio = abs(h["residual_J"][-1]) / w
@@ -99,10 +103,10 @@ def test_energy_residual_below_5_percent_of_tool_work(cut):
     # balance to O(dt²) (equations.term_work_rates); 5 % is the issue's bound
     assert ratio < 0.05
 
-@pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs 2 Numba threads")
-def test_bit_identical_on_one_and_two_threads():
-    _, h1 = run_small(0.0, threads=1, tensile_control=True)
-    _, h2 = run_small(0.0, threads=2, tensile_control=True)
+@pytest.mark.skipif(not TWO_THREADS, reason="needs 2 Numba threads")
+def test_bit_identical_on_one_and_two_threads(cut):
+    # gathers in a fixed order, serial reductions (docs/sph.md): the thread count changes nothing
+    theta, _, h2, tc = cut
+    _, h1 = run_small(theta, threads=1, tensile_control=tc)
     for k in h1:
         np.testing.assert_array_equal(h1[k], h2[k], err_msg=k)
-

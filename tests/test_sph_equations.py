@@ -32,7 +32,7 @@ def _random_state(seed=3, nx=24, ny=18):
 
 def _evaluate(x, v, m, rho, stress, c, kind=WENDLAND_C2, alpha=0.1, beta=1.0, ts_eps=0.3,
               av_mode=eq.AV_APPROACHING, tc_mode=eq.TENSILE_ARTIFICIAL_STRESS, x_ref=None, F=None,
-              e_hg=None):
+              e_hg=None, hg_shape=None, hg_dir=True, av_dir=False):
     n = len(x)
     if x_ref is None:
         x_ref = x + 0.05 * DX * np.sin(np.arange(2 * n).reshape(n, 2))
@@ -49,15 +49,22 @@ def _evaluate(x, v, m, rho, stress, c, kind=WENDLAND_C2, alpha=0.1, beta=1.0, ts
     kinematics(x, v, m / rho, st, nb, H, kind, LAMBDA_FLOOR, lc, gv)
     out = dict(force=np.zeros((n, 2)), fterm=np.zeros((n, 6)), ps=np.zeros(n), pv=np.zeros(n),
                pt=np.zeros(n))
-    eq.rhs(x, v, m, rho, stress, lc, gv, c, st, nb, H, kind, alpha, beta, 0.1, av_mode,
-           tc_mode, ts_eps, 4, kernel_w(kind, DX, H), x_ref, F, e_hg, out["force"], out["fterm"], out["ps"], out["pv"], out["pt"])
+    k_hg = np.full(n, np.nan)  # NaN: rhs_dir must overwrite every entry
+    if hg_shape is None:
+        eq.rhs(x, v, m, rho, stress, lc, gv, c, st, nb, H, kind, alpha, beta, 0.1, av_mode,
+               tc_mode, ts_eps, 4, kernel_w(kind, DX, H), x_ref, F, e_hg, out["force"], out["fterm"], out["ps"], out["pv"], out["pt"])
+    else:
+        eq.rhs_dir(x, v, m, rho, stress, lc, gv, c, st, nb, H, kind, alpha, beta, 0.1, av_mode,
+                   tc_mode, ts_eps, 4, kernel_w(kind, DX, H), x_ref, F, e_hg, hg_shape, hg_dir, av_dir,
+                   out["force"], out["fterm"], out["ps"], out["pv"], out["pt"], k_hg)
+        out["k_hg"] = k_hg
     out["lc"] = lc
     out["gradv"] = gv
     return out
 
 
 @pytest.mark.parametrize("kind", [WENDLAND_C2, CUBIC_SPLINE])
-@pytest.mark.parametrize("av_mode", [eq.AV_APPROACHING, eq.AV_COMPRESSION])
+@pytest.mark.parametrize("av_mode", [eq.AV_APPROACHING, eq.AV_COMPRESSION, eq.AV_RECONSTRUCTED])
 @pytest.mark.parametrize("tc_mode", [eq.TENSILE_ARTIFICIAL_STRESS, eq.TENSILE_HOURGLASS])
 def test_pair_forces_conserve_momentum_and_powers_are_exact(kind, av_mode, tc_mode):
     x, v, m, rho, stress, c = _random_state()
@@ -90,6 +97,105 @@ def test_pair_forces_conserve_momentum_and_powers_are_exact(kind, av_mode, tc_mo
     assert np.abs(o["pt"]).max() > 0.0
 
 
+def test_reconstructed_viscosity_vanishes_for_a_linear_velocity_field():
+    # v = A x + b (compression, shear and spin): the corrected gradient is exact, the residual
+    # δv_ij = v_ij − ½(∇v_i + ∇v_j) x_ij is round-off, so AV_RECONSTRUCTED leaves smooth flow
+    # undamped, while Monaghan's standard form damps the compression
+    x, _, m, rho, _, c = _random_state(seed=5)
+    A = np.array([[-2e5, 1e5], [-0.5e5, -1e5]])
+    v = x @ A.T + np.array([3.0, -1.0])
+    st0 = np.zeros((len(x), 6))
+    std = _evaluate(x, v, m, rho, st0, c, alpha=0.1, beta=0.0, ts_eps=0.0, av_mode=eq.AV_APPROACHING)
+    rec = _evaluate(x, v, m, rho, st0, c, alpha=0.1, beta=0.0, ts_eps=0.0, av_mode=eq.AV_RECONSTRUCTED)
+    assert eq.total(std["pv"]) > 0.0
+    # round-off: the residual is a difference of |v_ij| ~ |A| Δx terms at 1e-16 relative
+    assert np.abs(rec["pv"]).max() < 1e-10 * np.abs(std["pv"]).max()
+    assert np.abs(rec["fterm"][:, 2:4]).max() < 1e-10 * np.abs(std["fterm"][:, 2:4]).max()
+    # a zig-zag on top of it (the noise the viscosity is for) is damped, every pair dissipating
+    v2 = v + 0.5 * np.where((np.arange(len(x)) % 2 == 0)[:, None], 1.0, -1.0) * np.array([1.0, 0.3])
+    rec2 = _evaluate(x, v2, m, rho, st0, c, alpha=0.1, beta=0.0, ts_eps=0.0, av_mode=eq.AV_RECONSTRUCTED)
+    assert rec2["pv"].min() >= 0.0 and eq.total(rec2["pv"]) > 0.0
+
+
+def _fibre_shape(n, axis, A=1.0, B=0.5, D=0.06):
+    sh = np.zeros((n, eq.HG_NSHAPE))
+    sh[:, eq.HG_AX], sh[:, eq.HG_AY] = axis
+    sh[:, eq.HG_A], sh[:, eq.HG_B], sh[:, eq.HG_D] = A, B, D
+    return sh
+
+
+def test_direction_aware_hourglass_and_viscosity():
+    # two particles one spacing apart along x with a pair error along the pair: the spring uses
+    # each particle's modulus along the pair, e φ(n), φ = A c⁴ + B c²s² + D s⁴, c = n·a
+    x = np.array([[0.0, 0.0], [DX, 0.0]])
+    X = np.array([[0.0, 0.0], [1.02 * DX, 0.0]])      # 2 % stretched against the reference
+    F = np.zeros((2, 2, 2))
+    F[:, 0, 0] = F[:, 1, 1] = 1.0
+    rho = np.full(2, RHO_MATRIX)
+    m = rho * DX * DX
+    kw = dict(alpha=0.0, beta=0.0, ts_eps=1.0, tc_mode=eq.TENSILE_HOURGLASS, x_ref=X, F=F,
+              e_hg=np.full(2, 3e9))
+    iso = _evaluate(x, np.zeros((2, 2)), m, rho, np.zeros((2, 6)), np.full(2, 2300.0), **kw)
+    f0 = iso["fterm"][0, 4]
+    assert f0 != 0.0
+    for axis, phi in (((1.0, 0.0), 1.0), ((0.0, 1.0), 0.06),
+                      ((2 ** -0.5, 2 ** -0.5), (1.0 + 0.5 + 0.06) / 4.0)):
+        d = _evaluate(x, np.zeros((2, 2)), m, rho, np.zeros((2, 6)), np.full(2, 2300.0),
+                      hg_shape=_fibre_shape(2, axis), **kw)
+        assert d["fterm"][0, 4] == pytest.approx(phi * f0, rel=1e-12)
+    # the shape given but the springs' direction switched off: isotropic
+    d = _evaluate(x, np.zeros((2, 2)), m, rho, np.zeros((2, 6)), np.full(2, 2300.0),
+                  hg_shape=_fibre_shape(2, (0.0, 1.0)), hg_dir=False, **kw)
+    assert d["fterm"][0, 4] == f0
+    # isotropic rows (1, 2, 1) give the isotropic control to round-off
+    d = _evaluate(x, np.zeros((2, 2)), m, rho, np.zeros((2, 6)), np.full(2, 2300.0),
+                  hg_shape=_fibre_shape(2, (0.6, 0.8), 1.0, 2.0, 1.0), **kw)
+    assert d["fterm"][0, 4] == pytest.approx(f0, rel=1e-12)
+    # the viscosity's signal speed along the pair: c √φ (approaching along x, axis across it)
+    v = np.array([[1.0, 0.0], [-1.0, 0.0]])
+    kv = dict(alpha=0.1, beta=0.0, ts_eps=0.0, av_mode=eq.AV_APPROACHING)
+    iv = _evaluate(x, v, m, rho, np.zeros((2, 6)), np.full(2, 2300.0), **kv)
+    dv = _evaluate(x, v, m, rho, np.zeros((2, 6)), np.full(2, 2300.0),
+                   hg_shape=_fibre_shape(2, (0.0, 1.0)), hg_dir=False, av_dir=True, **kv)
+    assert iv["fterm"][0, 2] != 0.0
+    assert dv["fterm"][0, 2] == pytest.approx(0.06 ** 0.5 * iv["fterm"][0, 2], rel=1e-12)
+
+
+def test_hourglass_stiffness_follows_the_matrix_tangent():
+    # step.hg_modulus: elastic → e0; plastic flow in this step → e0 H/(H + 3G), H the slope of
+    # the hardening table at ε̄pl (computed here from the table itself); failed → 0
+    from cfrpcut.materials import props as P
+    from cfrpcut.sph import api
+    from cfrpcut.sph import step as S
+    pm = api.materials()["matrix"]
+    nt = int(pm[P.MAT_NTAB])
+    ep_tab = pm[P.MAT_TAB:P.MAT_TAB + nt]
+    sy_tab = pm[P.MAT_TAB + nt:P.MAT_TAB + 2 * nt]
+    eps = np.array([0.0, 0.05, 0.05, 0.2, 0.05])
+    w_pl = np.array([1.0, 1.0, 0.0, 1.0, 1.0])
+    mstate = np.zeros((5, P.MAT_NSTATE))
+    mstate[:, 0] = eps
+    mstate[4, 2] = 1.0                                 # failed
+    prm = np.zeros(S.NPRM)
+    prm[S.P_HG_TANGENT] = 1.0
+    prm[S.P_HG_FAILED] = 1.0
+    e0 = np.full(5, 6.3e9)
+    e = np.zeros(5)
+    S.hg_modulus(np.zeros(5, np.int64), mstate, np.zeros((5, P.ORTHO_NSTATE)), w_pl, e0, pm, prm, e)
+    G = pm[P.MAT_G]
+    for k in (0, 1, 3):
+        seg = min(np.searchsorted(ep_tab, eps[k], side="right") - 1, nt - 2)
+        Hk = (sy_tab[seg + 1] - sy_tab[seg]) / (ep_tab[seg + 1] - ep_tab[seg])
+        # forward difference over 1e-7 of a piecewise-linear table: the segment's slope to
+        # round-off (σ_y ~ 1e8 Pa, 1e-16 · 1e8 / 1e-7 ≈ 0.1 Pa of H ~ 1e8)
+        assert e[k] == pytest.approx(e0[k] * Hk / (Hk + 3 * G), rel=1e-6)
+    assert e[2] == e0[2]                               # elastic in this step
+    assert e[4] == 0.0
+    prm[S.P_HG_TANGENT] = 0.0                          # the old rule: e0 until failure
+    S.hg_modulus(np.zeros(5, np.int64), mstate, np.zeros((5, P.ORTHO_NSTATE)), w_pl, e0, pm, prm, e)
+    assert np.all(e[:4] == e0[:4]) and e[4] == 0.0
+
+
 def test_hourglass_force_vanishes_for_homogeneous_deformation():
     # x = F X with one F for all particles (stretch + shear + rotation): every pair error
     # ½(F_i + F_j) X_ij − x_ij is zero, so is the hourglass force (round-off of |F X| terms)
@@ -118,6 +224,39 @@ def test_hourglass_force_vanishes_for_homogeneous_deformation():
     assert err.max() < 1e-12
     eq.hourglass_error(x, X + 0.01 * DX * rng.uniform(-1, 1, X.shape), F, st, nb, H, WENDLAND_C2, err)
     assert 1e-3 < err.mean() < 2e-2
+
+
+@pytest.mark.parametrize("tc_mode", [eq.TENSILE_HOURGLASS, eq.TENSILE_ARTIFICIAL_STRESS])
+def test_hourglass_spring_stiffness_sum(tc_mode):
+    """k_hg of rhs_dir (the hourglass stable step's K_i, gathered in the force pass) equals the
+    direct sum K_i = Σ_j α_hg ½(E_i + E_j) V_i V_j W(r_ij) / h² over the pairs with r_ij < 2h
+    and |X_ij| < 2h (direction-aware springs on: K keeps the isotropic Ē), 0 in other modes."""
+    x, v, m, rho, stress, c = _random_state()
+    n = len(x)
+    rng = np.random.default_rng(5)
+    e_hg = rng.uniform(1e9, 2e11, n)
+    x_ref = x + 0.3 * DX * np.sin(np.arange(2 * n).reshape(n, 2))  # some pairs leave 2h
+    ang = rng.uniform(0.0, np.pi, n)
+    shape = np.zeros((n, eq.HG_NSHAPE))
+    shape[:, eq.HG_AX], shape[:, eq.HG_AY] = np.cos(ang), np.sin(ang)
+    shape[:, eq.HG_A], shape[:, eq.HG_B], shape[:, eq.HG_D] = 1.0, 0.4, 0.1
+    out = _evaluate(x, v, m, rho, stress, c, ts_eps=0.7, tc_mode=tc_mode, x_ref=x_ref, e_hg=e_hg,
+                    hg_shape=shape)
+    if tc_mode != eq.TENSILE_HOURGLASS:
+        assert np.all(out["k_hg"] == 0.0)
+        return
+    st, nb = build_verlet(x, 2 * H + 0.3 * DX)
+    i = np.repeat(np.arange(n), np.diff(st))
+    r = np.linalg.norm(x[i] - x[nb], axis=1)
+    r0 = np.linalg.norm(x_ref[i] - x_ref[nb], axis=1)
+    vol = m / rho
+    w = np.array([kernel_w(WENDLAND_C2, rr, H) for rr in r])
+    k = np.where((r < 2 * H) & (r0 < 2 * H),
+                 0.7 * 0.5 * (e_hg[i] + e_hg[nb]) * vol[i] * vol[nb] * w / H**2, 0.0)
+    ref = np.bincount(i, k, minlength=n)
+    assert np.count_nonzero(r0[r < 2 * H] >= 2 * H) > 0  # the reference test does act
+    # sums of ≤ 30 positive terms, reassociated under fastmath: relative round-off ≤ 30 ε
+    np.testing.assert_allclose(out["k_hg"], ref, rtol=1e-13, atol=0.0)
 
 
 def test_uniform_stress_on_a_lattice_gives_no_interior_force():

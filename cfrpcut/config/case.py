@@ -114,6 +114,11 @@ class Cut(Block):
     ramp_um: float = Field(
         2.0, ge=0.0, le=100.0,
         description="tool travel over which its velocity ramps up from 0 to the scaled speed")
+    stop_when_steady: bool = Field(
+        False,
+        description="end the run at the first history sample at which it is steady (DESIGN "
+                    "'Steady': Fc means of the last two p(θ)-blocks within 10 % and the recovery "
+                    "converged); cut.length_um stays the limit (docs/analysis.md)")
 
 
 # ---------------------------------------------------------------------------------- workpiece
@@ -321,7 +326,8 @@ class SphMethod(Block):
                             description="Monaghan artificial viscosity, linear term (small: DESIGN)")
     av_beta: float = Field(0.0, ge=0.0, le=4.0,
                            description="Monaghan artificial viscosity, quadratic term")
-    av_compression_only: bool = Field(True, description="artificial viscosity only on approach")
+    av_compression_only: bool = Field(True, description="artificial viscosity only between "
+                                      "approaching particles in volumetric compression (div v < 0)")
     tensile_control: bool = Field(True, description="pair-error (hourglass) control of the "
                                   "tensile instability, Ganzenmüller 2015 (docs/sph.md)")
     hourglass_alpha: float = Field(1.0, gt=0.0, le=10.0,
@@ -349,11 +355,21 @@ class SphMethod(Block):
 class Hourglass(Block):
     type: Literal["stiffness", "viscous"] = Field(
         "stiffness", description="Flanagan-Belytschko hourglass control")
-    coefficient: float = Field(0.05, ge=0.0, le=1.0, description="hourglass coefficient")
+    # FEM_HOURGLASS_COEFFICIENT: LS-DYNA's / OpenRadioss' default QH = 0.1, the value the
+    # explicit cantilever verifies (1.014 × Euler-Bernoulli, hourglass 0.2 % of internal:
+    # no locking); docs/fem.md "Numerical parameters"
+    coefficient: float = Field(0.1, ge=0.0, le=1.0,
+                               description="hourglass coefficient (LS-DYNA / OpenRadioss default "
+                                           "0.1; docs/fem.md)")
 
 
 class BulkViscosity(Block):
-    linear: float = Field(0.06, ge=0.0, le=2.0, description="linear bulk viscosity coefficient")
+    # FEM_BULK_LINEAR: 0, not Abaqus' 0.06: in the cutting runs that term dissipated 1-3 x the
+    # plastic + damage work (ringing after deletions) and did not lower KE/IE (docs/fem.md
+    # "Numerical parameters"); the quadratic term (Abaqus' 1.2) stays for compression shocks
+    linear: float = Field(0.0, ge=0.0, le=2.0,
+                          description="linear bulk viscosity coefficient (Abaqus 0.06; 0 here: "
+                                      "docs/fem.md)")
     quadratic: float = Field(1.2, ge=0.0, le=10.0,
                              description="quadratic bulk viscosity coefficient")
 
@@ -362,7 +378,11 @@ class FemMethod(Block):
     kind: Literal["fem"] = Field("fem", description="finite-element micro zone, cohesive interfaces")
     seed_um: float = Field(1.0, gt=0.0, le=20.0,
                            description="element size in the micro zone; paper: 1 µm")
-    cfl: float = Field(0.5, gt=0.0, le=1.0, description="dt = cfl · min element dt")
+    # FEM_CFL: the element estimate A/l_max/c is 0.63-0.73 of the lumped-mass critical step
+    # (tests/test_fem_quad.py), so 0.8 runs at <= 0.58 of it (LS-DYNA / OpenRadioss use 0.9)
+    cfl: float = Field(0.8, gt=0.0, le=1.0,
+                       description="dt = cfl · min element dt (estimate ≈ 0.7 of critical; "
+                                   "docs/fem.md)")
     hourglass: Hourglass = Field(default_factory=Hourglass)
     bulk_viscosity: BulkViscosity = Field(default_factory=BulkViscosity)
     tie: Literal["conforming", "tie"] = Field(

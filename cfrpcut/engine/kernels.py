@@ -116,7 +116,7 @@ def begin_step(E):
     if par_on:
         _kick_drift_par(E, nchunk, chunk)
     else:
-        _kick_drift(E, 0, E[0].shape[0])
+        _kick_drift(E, 0 * nchunk, E[0].shape[0])  # 0 * nchunk: see `tool_contact`
     dt = sc[S_DT]
     # midpoint rule for the tool displacement of this step
     vtx, vty = tool_velocity(sc[S_TIME] + 0.5 * dt, par, prog_t, prog_v)
@@ -243,7 +243,9 @@ def tool_contact(E, first):
     if par_on:
         _contact_par(E, first, nchunk, chunk)
     else:
-        _contact(E, first, 0, E[0].shape[0])
+        # `0 * nchunk`, not the constant 0: a literal argument makes Numba compile a separate
+        # specialisation of the callee (Literal[int](0)) beside the int64 one of the chunks
+        _contact(E, first, 0 * nchunk, E[0].shape[0])
 
 
 @njit(cache=True)
@@ -279,7 +281,7 @@ def _reactions_and_kick(E, first):
     if par_on:
         _react_kick_par(E, first, nchunk, chunk)
     else:
-        _react_kick(E, first, 0, E[0].shape[0])
+        _react_kick(E, first, 0 * nchunk, E[0].shape[0])  # 0 * nchunk: see `tool_contact`
 
 
 @njit(cache=True)
@@ -455,8 +457,11 @@ def start_finish(E, hist):
     balance reference E0, history row of step 0."""
     sc, isc = E[22], E[23]
     sc[S_DT] = _next_dt(E, 0.0)
-    tool_contact(E, True)
-    _reactions_and_kick(E, True)
+    # `first` from the state, not the constant True: a literal True/False argument makes
+    # Numba compile every callee once per value (Literal[bool]), twice the compile time
+    first = isc[I_STARTED] == 0        # True: the start is finished below
+    tool_contact(E, first)
+    _reactions_and_kick(E, first)
     sc[S_E0] = energy_balance_sum(E)
     isc[I_STARTED] = 1
     record_history(E, hist)
@@ -467,8 +472,9 @@ def finish_step(E, hist):
     """After the contributor: contact, reactions, second half kick, counters, history,
     in-block health check, next dt (all scheduled by step number)."""
     sc, isc = E[22], E[23]
-    tool_contact(E, False)
-    _reactions_and_kick(E, False)
+    first = isc[I_STARTED] == 0        # False (a runtime value: see start_finish)
+    tool_contact(E, first)
+    _reactions_and_kick(E, first)
     dt = sc[S_DT]
     step = isc[I_STEP]
     if step % isc[I_HIST_EVERY] == 0:

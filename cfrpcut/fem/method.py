@@ -48,6 +48,7 @@ class FemModel:
     build_s: float
     n_micro_elements: int
     seed_um: float
+    n_clipped: int = 0        # elements removed before the run (clipped_elements)
 
 
 def mesh_offset_um(scene) -> float:
@@ -56,6 +57,47 @@ def mesh_offset_um(scene) -> float:
     lay = scene.layout
     th = math.radians(lay.theta_deg)
     return float(lay.layer_offset_um - 0.5 * lay.fibre_diameter_um - scene.depth_um * math.cos(th))
+
+
+def clipped_elements(nodes_um, quads, phase, x0_um: float, x1_um: float, y_keep_um: float,
+                     tol_um: float = 1e-6):
+    """Elements removed before the run (docs/fem.md "Clip"): alive = 0 from the start, their
+    nodes frozen where no live element is left. y_keep = cutting plane − one seed
+    (CLIP_MARGIN_SEEDS): the tool's edge rides on the cutting plane.
+
+    * left of the scene's workpiece start x0 above y_keep (any node left of x0 and any node
+      above y_keep): for θ < 90° the parallelogram micro zone and its EHM end triangle reach
+      left of x0 by micro depth · cot θ, under the tool's start position;
+    * EHM in the tool's path (any node above y_keep, some node left of the micro box end x1):
+      for θ > 90° the EHM end triangle under the micro zone's inclined left side reaches up to
+      the top corner; the tool would cut EHM (a health failure). Removed, the micro zone's
+      left face there is a free surface (its tie slaves are untied: `untie`).
+    The material further below stays, as support the tool never reaches."""
+    xq = nodes_um[quads]
+    above = xq[:, :, 1].max(axis=1) > y_keep_um + tol_um
+    left = xq[:, :, 0].min(axis=1) < x0_um - tol_um
+    in_path = (phase == EHM) & (xq[:, :, 0].min(axis=1) < x1_um - tol_um)
+    return above & (left | in_path)
+
+
+def untie(tie, keep):
+    """The tie restricted to the slaves `keep` (bool per slave): a slave whose master edge has
+    lost its elements (clipped) becomes a free node. The CSR over masters is rebuilt (`fem.tie.tie_of`)."""
+    from cfrpcut.fem.tie import tie_of
+    return tie_of(tie.slaves[keep], tie.masters[keep], tie.weights[keep])
+
+
+# Clip margin below the cutting plane, in seeds (clipped_elements): one element row, so no node
+# left of the workpiece start lies within reach of the tool's edge (the edge rides on the
+# cutting plane). A choice of this implementation, not the paper's (its mesh starts at x0).
+CLIP_MARGIN_SEEDS = 1.0
+
+
+# EHM element size along the tie, in seeds, tried in turn (build_mesh): 2 seeds is
+# workpiece_mesh's default; where gmsh's full-quad face cannot be nested in the micro-zone
+# boundary (the 45° and 135° shipped configs at 2 seeds), a coarser face (3, then 4 seeds;
+# every 2k-th micro node stays a master) is used. A choice of this implementation.
+EHM_TOP_SIZES_SEEDS = (2.0, 3.0, 4.0)
 
 
 def build_mesh(scene, seed_um: float):
@@ -67,7 +109,16 @@ def build_mesh(scene, seed_um: float):
     micro = micro_zone_mesh(lay.theta_deg, mz.width, mz.height, seed_um=seed_um,
                             offset_um=mesh_offset_um(scene),
                             fibre_thickness_um=lay.fibre_diameter_um, period_um=lay.period_normal_um)
-    tz = workpiece_mesh(micro, scene.ehm_depth_um, max_size_um=scene.ehm_element_size_um)
+    err = None
+    for k in EHM_TOP_SIZES_SEEDS:
+        try:
+            tz = workpiece_mesh(micro, scene.ehm_depth_um, top_size_um=k * seed_um,
+                                max_size_um=scene.ehm_element_size_um)
+            break
+        except RuntimeError as e:           # the tie face could not be nested: coarser
+            err = e
+    else:
+        raise err
     return tz, split_two_zone(tz)
 
 
@@ -96,9 +147,13 @@ def _cohesive_dt(cm, mass, K):
 
 
 def method_arrays(cm, tz, props: dict, densities: dict, shear: dict, *, kappa_s: float,
-                  kappa_v: float, bulk_q1: float, bulk_q2: float) -> tuple[dict, np.ndarray]:
+                  kappa_v: float, bulk_q1: float, bulk_q2: float,
+                  alive0=None) -> tuple[dict, np.ndarray]:
     """The ordered dict of the FEM arrays (step.DATA_FIELDS order) and the lumped physical
-    nodal masses after the tie (kg/m)."""
+    nodal masses after the tie (kg/m). alive0 (m,) bool: elements present at the start (None:
+    all; `clipped_elements` are not): masses from the live elements only (a node left without
+    one keeps its own lumped mass, the engine needs m > 0; it is frozen), cohesive elements on
+    a removed element start failed."""
     from cfrpcut.fem.quad import QuadModel, lumped_mass, node_element_incidence
     from cfrpcut.fem.tie import tie_gather
     from cfrpcut.materials import props as P
@@ -114,7 +169,10 @@ def method_arrays(cm, tz, props: dict, densities: dict, shear: dict, *, kappa_s:
     G = np.array([shear[MATRIX], shear[FIBRE], shear[EHM]])[phase]
     qm = QuadModel(X, quads, G, kappa_stiffness=kappa_s, density=rho, wave_speed=c_el,
                    kappa_viscous=kappa_v)
-    mass = lumped_mass(qm.area0, rho, quads, n)
+    alive = np.ones(m) if alive0 is None else np.asarray(alive0, np.float64)
+    mass_all = lumped_mass(qm.area0, rho, quads, n)
+    mass = lumped_mass(qm.area0, rho * alive, quads, n)
+    mass = np.where(mass > 0.0, mass, mass_all)
     tie = tz.tie
     mcol = mass.reshape(n, 1).copy()
     slave_mass = mass[tie.slaves].copy()
@@ -133,9 +191,16 @@ def method_arrays(cm, tz, props: dict, densities: dict, shear: dict, *, kappa_s:
     prm[S.P_BULK_Q2] = bulk_q2
     prm[S.P_HAS_BULK] = 1.0 if (bulk_q1 > 0.0 or bulk_q2 > 0.0) else 0.0
     prm[S.P_DT_COH] = _cohesive_dt(cm, mass, float(cprops[P.COH_K]))
+    calive = np.ones(k)
+    if k:
+        cb = np.asarray(cm.cohesive_bulk, np.int64)
+        calive[(alive[cb[:, 0]] <= 0.0) | (alive[cb[:, 1]] <= 0.0)] = 0.0
+    node_live = np.zeros(n, np.bool_)
+    from cfrpcut.fem.erosion import live_nodes
+    live_nodes(qm.ptr, qm.inc_elem, alive, node_live)
     d = dict(
         m_phys=mass.copy(), quads=quads, b0=qm.b0, area0=qm.area0, gamma0=qm.gamma0,
-        k_hg=qm.k_hg, c_hgv=qm.c_hgv, alive=np.ones(m), phase=phase,
+        k_hg=qm.k_hg, c_hgv=qm.c_hgv, alive=alive.copy(), phase=phase,
         F=eye.copy(), F_old=eye.copy(), stress=np.zeros((m, 6)), shat=np.zeros((m, 6)),
         mstate=np.zeros((m, P.MAT_NSTATE)), fstate=np.zeros((m, P.ORTHO_NSTATE)),
         failed=np.zeros(m, np.bool_), edens=np.zeros(m),
@@ -146,7 +211,7 @@ def method_arrays(cm, tz, props: dict, densities: dict, shear: dict, *, kappa_s:
         ptr=qm.ptr, inc_e=qm.inc_elem, inc_c=qm.inc_corner,
         cnodes=np.ascontiguousarray(cm.cohesive_nodes, np.int64),
         cbulk=np.ascontiguousarray(cm.cohesive_bulk, np.int64),
-        cstate=np.zeros((k, 2, 3)), cprops=cprops, calive=np.ones(k), calive_old=np.ones(k),
+        cstate=np.zeros((k, 2, 3)), cprops=cprops, calive=calive, calive_old=calive.copy(),
         fc=np.zeros((k, 4, 2)), ctrac=np.zeros((k, 2, 3)), cdw=np.zeros(k), cenergy=np.zeros(k),
         cptr=cptr, cinc_e=cinc_e, cinc_c=cinc_c,
         t_slaves=tie.slaves.astype(np.int64), t_masters=tie.masters.astype(np.int64),
@@ -157,7 +222,7 @@ def method_arrays(cm, tz, props: dict, densities: dict, shear: dict, *, kappa_s:
         props_matrix=np.ascontiguousarray(props["matrix"], np.float64),
         props_ehm=np.ascontiguousarray(props["ehm"], np.float64),
         f_s=np.zeros((n, 2)), f_h=np.zeros((n, 2)), f_q=np.zeros((n, 2)), f_c=np.zeros((n, 2)),
-        node_live=np.ones(n, np.bool_), was_live=np.ones(n, np.bool_),
+        node_live=node_live, was_live=node_live.copy(),
         prm=prm, wacc=np.zeros(S.NWACC), ist=np.zeros(S.NIST, np.int64), r_old=np.zeros(4),
         fe_s=np.zeros((m, 4, 2)), r_el=np.zeros(m), w_el=np.zeros(m), wp_el=np.zeros(m),
         frozen_now=np.zeros(n, np.uint8),
@@ -207,8 +272,20 @@ def build_model(case, scene=None) -> FemModel:
     hg = case.method.hourglass
     ks, kv = (hg.coefficient, 0.0) if hg.type == "stiffness" else (0.0, hg.coefficient)
     bv = case.method.bulk_viscosity
+    clip = clipped_elements(cm.nodes_um, cm.quads, cm.phase, scene.micro_zone.x0,
+                            scene.micro_zone.x1, -float(scene.depth_um) - CLIP_MARGIN_SEEDS * seed)
+    if np.any(clip):
+        from cfrpcut.fem.erosion import live_nodes
+        from cfrpcut.fem.quad import node_element_incidence
+        live0 = np.zeros(cm.nodes_um.shape[0], np.bool_)
+        live_nodes(*node_element_incidence(np.asarray(cm.quads, np.int64), live0.shape[0])[:2],
+                   (~clip).astype(np.float64), live0)
+        t = tz.tie
+        keep = np.all(live0[t.masters] | (t.weights <= 0.0), axis=1)
+        if not np.all(keep):
+            tz.tie = untie(t, keep)
     data, mass = method_arrays(cm, tz, props, dens, shear, kappa_s=ks, kappa_v=kv,
-                               bulk_q1=bv.linear, bulk_q2=bv.quadratic)
+                               bulk_q1=bv.linear, bulk_q2=bv.quadratic, alive0=~clip)
     c_max = float(np.max(data["c_el"]))
     cfg = engine_config(case, seed * 1e-6, c_max)
     x = cm.nodes_um * 1e-6
@@ -218,16 +295,16 @@ def build_model(case, scene=None) -> FemModel:
     fixed_node[tz.tie.slaves] = False          # slaves follow their masters
     fixed = np.column_stack([fixed_node, fixed_node])
     ehm_node = np.zeros(x.shape[0], np.uint8)
-    ehm_node[np.unique(cm.quads[cm.phase == EHM])] = 1
+    ehm_node[np.unique(cm.quads[(cm.phase == EHM) & ~clip])] = 1
     t = scene.tool
     geom = tool_geometry(t.edge_radius * 1e-6, t.rake_deg, t.clearance_deg,
                          t.rake_length * 1e-6, t.flank_length * 1e-6)
     start = np.array(scene.tool_start_um) * 1e-6
     state = make_state(x, mass, geom, start, cfg, offset=np.zeros(x.shape[0]), ehm=ehm_node,
-                       fixed=fixed, method=data)
+                       fixed=fixed, method=data, active=data["node_live"].astype(np.uint8))
     t_end = travel_time(scene.tool_travel_um * 1e-6, case.cut.ramp_um * 1e-6, cfg.scaled_speed)
     return FemModel(state, cm, tz, props, scene, t_end, time.perf_counter() - t0,
-                    tz.n_micro_elements, seed)
+                    tz.n_micro_elements, seed, int(np.count_nonzero(clip)))
 
 
 # ------------------------------------------------------------------------------ output
@@ -259,6 +336,20 @@ def debonded_length_m(model: FemModel) -> float:
         return 0.0
     gone = (d["calive"] <= 0.0) | (d["cstate"][:, :, 0].min(axis=1) >= 1.0)
     return float(np.sum(model.mesh.cohesive_length_um[gone]) * 1e-6)
+
+
+def surface_links(model: FemModel) -> tuple[np.ndarray, np.ndarray]:
+    """Node links the frames lack, for the surface measurement (analysis.surface.measure_fem_frame):
+    the tie triples (slave, master, master), always linked, and the cohesive elements, linked
+    while intact (alive and not fully damaged: `debonded_length_m`'s complement)."""
+    d = model.state.method
+    tie = np.column_stack([d["t_slaves"], d["t_masters"]]).astype(np.int64)
+    coh = d["cnodes"].astype(np.int64)
+    intact = (d["calive"] > 0.0) & (d["cstate"][:, :, 0].min(axis=1) < 1.0) if coh.shape[0] else \
+        np.zeros(0, bool)
+    el = np.vstack([np.pad(tie, ((0, 0), (0, 1)), constant_values=-1), coh]) if coh.shape[0] else \
+        np.pad(tie, ((0, 0), (0, 1)), constant_values=-1)
+    return el, np.concatenate([np.ones(tie.shape[0], bool), intact])
 
 
 def frame_of(model: FemModel) -> dict:
@@ -295,8 +386,10 @@ def summarise(case, model: FemModel, hist: dict, timing: dict) -> dict:
            "n_cohesive": int(d["cnodes"].shape[0]), "n_tie_slaves": int(d["t_slaves"].shape[0]),
            "n_steps": st.step, "n_deleted": int(d["ist"][S.I_DELETED]),
            "n_cohesive_failed_by_connectivity": int(d["ist"][S.I_COH_FAILED]),
+           "n_cohesive_removed_fully_damaged": int(d["ist"][S.I_COH_FULLY_DAMAGED]),
            "n_nodes_frozen": int(d["ist"][S.I_FROZEN]),
            "n_inverted_deleted": int(d["ist"][S.I_BAD]),
+           "n_clipped_at_start": int(model.n_clipped),
            "eroded_elastic_J_per_m": float(d["wacc"][S.W_ER_ELASTIC]),
            "eroded_elastic_kernel_formula_J_per_m": float(d["wacc"][S.W_ER_KERNEL]),
            "eroded_kinetic_J_per_m": float(d["wacc"][S.W_ER_KE]),
@@ -315,7 +408,7 @@ def summarise(case, model: FemModel, hist: dict, timing: dict) -> dict:
     contact_travel = scene.tool_contact_x_um - scene.tool_start_um[0]
     w0 = 0
     try:
-        from cfrpcut.report import steady as rs
+        from cfrpcut.analysis import steady as rs
         period = rules.period_along_cut_um(float(case.workpiece.fibre_orientation_deg),
                                            case.period_normal_um)
         transient = rs.default_transient_um(case.cut.depth_um, contact_travel)
@@ -337,7 +430,7 @@ def summarise(case, model: FemModel, hist: dict, timing: dict) -> dict:
     except Exception as e:  # noqa: BLE001 - report why, keep the run's result
         out["steady_note"] = f"steady statistics unavailable: {type(e).__name__}: {e}"
     try:
-        from cfrpcut.report import quasistatic as rq
+        from cfrpcut.analysis import quasistatic as rq
         out.update(rq.quasi_static(hist, w0).as_dict())
     except Exception as e:  # noqa: BLE001
         out["quasi_static_note"] = f"quasi-static flags unavailable: {type(e).__name__}: {e}"
@@ -347,8 +440,7 @@ def summarise(case, model: FemModel, hist: dict, timing: dict) -> dict:
     out["residual_J_per_m"] = float(res[-1])
     out["energy_residual_ratio"] = (float(abs(res[-1]) / abs(w_ext[-1] - w_ext[0]))
                                     if w_ext[-1] != w_ext[0] else float("nan"))
-    out["not_measured"] = ("bouncing back, actual depth of cut, recovery flag and damage depth "
-                           "are not extracted yet; no workpiece self-contact")
+    out["not_measured"] = "no workpiece self-contact"
     return out
 
 
@@ -360,17 +452,21 @@ def run_fem(case, writer, progress=None, scene=None, checkpoint=None) -> dict:
     frame); the summary then has `complete_physics = False` and `health_failure`.
     checkpoint: an optional `cfrpcut.checkpoint.Checkpointer` (checkpoints, resume, signals)."""
     t0 = time.perf_counter()
+    from cfrpcut.analysis.monitor import fem_monitor, for_run, run_measures
     model = build_model(case, scene)
     st = model.state
+    mon, rule, stop = for_run(case, model.scene, lambda: fem_monitor(model.scene, lambda: surface_links(model)))
     r = drive_to_writer(st, S.run_block, t_end=model.t_end,
                         n_frames=max(int(case.output.n_frames), 0), writer=writer,
-                        frame=lambda: frame_of(model), progress=progress, checkpoint=checkpoint)
+                        frame=lambda: frame_of(model), progress=progress, checkpoint=checkpoint,
+                        monitor=mon, stop=stop)
     h, failure, t_end = r["history"], r["failure"], model.t_end
     n_el = int(st.method["quads"].shape[0])
     timing = {"compile_and_first_step_s": r["compile_s"], "run_time_s": r["run_s"],
               "wall_time_s": time.perf_counter() - t0, "build_time_s": model.build_s,
               "element_steps_per_s": n_el * st.step / max(r["run_s"], 1e-9)}
     summary = finish_summary(summarise(case, model, h, timing), failure, t_end)
+    summary.update(run_measures(mon, h, rule, r["stopped"], case.cut.stop_when_steady))
     writer.set_summary(summary)
     writer.update_provenance(ehm_zone=PROVENANCE_EHM,
                              fem_tie="tie (method.tie = conforming is not built yet: the tie is used)",

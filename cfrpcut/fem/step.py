@@ -76,7 +76,8 @@ I_COH_FAILED = 1       # cohesive elements failed by connectivity so far
 I_FROZEN = 2           # nodes frozen (left without elements)
 I_BAD = 3              # elements deleted because the kernel returned ok = False (inverted)
 I_LAST_DELETE_STEP = 4
-NIST = 5
+I_COH_FULLY_DAMAGED = 5  # cohesive elements removed at full damage (d = 1 at both points)
+NIST = 6
 
 DATA_FIELDS = (
     "m_phys", "quads", "b0", "area0", "gamma0", "k_hg", "c_hgv", "alive", "phase",
@@ -97,18 +98,19 @@ _I_WACC = DATA_FIELDS.index("wacc")
 
 
 @njit(cache=True)
-def _element_material(e, F_old, F, shat, mstate, fstate, phase, pf, pm, pe, stress):
-    """One element's stress from its phase's shared kernel: (ok, failed, Δw_pl, Δw_dmg) J/m³.
-    A plain call (the kernels are inline="always"; inlining them into a parfor body trips
-    Numba's array analysis, as noted in sph/step.py)."""
-    ph = phase[e]
+def _element_material(ph, F_old, F, shat, mstate, fstate, pf, pm, pe, stress):
+    """One element's stress from its phase's shared kernel: (ok, failed, Δw_pl, Δw_dmg) J/m³;
+    ph its phase, the arrays its rows. A plain call (the kernels are inline="always"; inlining
+    them into a parfor body trips Numba's array analysis, as noted in sph/step.py). Rows, not
+    the element index: the prange index is uint64 in the parallel body and int64 where Numba
+    first types the loop, so an index argument compiled the three kernels twice."""
     if ph == 0:
-        ok, dwp, dwd = matrix_update_plane(F_old[e], F[e], shat[e], mstate[e], pm, stress[e])
-        return ok, mstate[e, 3] > 0.5, dwp, dwd
+        ok, dwp, dwd = matrix_update_plane(F_old, F, shat, mstate, pm, stress)
+        return ok, mstate[3] > 0.5, dwp, dwd
     if ph == 1:
-        ok, dwd = fibre_update_plane(F[e], fstate[e], pf, stress[e])
-        return ok, fstate[e, 1] > 0.5, 0.0, dwd
-    ok = ehm_update_plane(F[e], fstate[e], pe, stress[e])
+        ok, dwd = fibre_update_plane(F, fstate, pf, stress)
+        return ok, fstate[1] > 0.5, 0.0, dwd
+    ok = ehm_update_plane(F, fstate, pe, stress)
     return ok, False, 0.0, 0.0
 
 
@@ -124,7 +126,8 @@ def material_update(alive, F_old, F, shat, mstate, fstate, phase, pf, pm, pe, st
             w_dmg[e] = 0.0
             bad[e] = 0.0
             continue
-        ok, fl, dwp, dwd = _element_material(e, F_old, F, shat, mstate, fstate, phase, pf, pm, pe, stress)
+        ok, fl, dwp, dwd = _element_material(phase[e], F_old[e], F[e], shat[e], mstate[e],
+                                             fstate[e], pf, pm, pe, stress[e])
         failed[e] = fl or (not ok)
         bad[e] = 0.0 if ok else 1.0
         w_pl[e] = dwp * area[e]
@@ -300,6 +303,23 @@ def fem_rhs(x, v, f, active, step, t, dt, out, data):
         element_forces(x, v, quads, q_stress, gamma0, zeros_m, zeros_m, alive, fe, e_dummy, p_dummy)
         gather_into(fe, ptr, inc_e, inc_c, f_q)
     if cnodes.shape[0] > 0:
+        # a cohesive element fully damaged at both points (SDEG = 1, last step's update) is
+        # removed, as Abaqus does by default for cohesive elements (element deletion at
+        # maximum degradation 1, the paper's code): otherwise its compression penalty would
+        # act between twins that have separated by many µm and slid past each other, with an
+        # arbitrary normal. The energy it still holds (only a compression part can be left)
+        # is booked as eroded.
+        nfull = 0
+        for c in range(cnodes.shape[0]):
+            if calive[c] > 0.0 and cstate[c, 0, 0] >= 1.0 and cstate[c, 1, 0] >= 1.0:
+                nfull += 1
+        if nfull > 0:
+            cohesive_energy(x, cnodes, cstate, cprops, calive, cenergy)
+            for c in range(cnodes.shape[0]):
+                if calive[c] > 0.0 and cstate[c, 0, 0] >= 1.0 and cstate[c, 1, 0] >= 1.0:
+                    wacc[W_ER_COH] += cenergy[c]
+                    calive[c] = 0.0
+            ist[I_COH_FULLY_DAMAGED] += nfull
         cohesive_forces(x, cnodes, cstate, cprops, calive, fc, ctrac, cdw)
         gather_into(fc, cptr, cinc_e, cinc_c, f_c)
         if dt > 0.0:

@@ -28,6 +28,22 @@ class Tie:
     m_entry_weight: np.ndarray  # (nnz,) its weight for this master
 
 
+def tie_of(slaves, masters, weights) -> Tie:
+    """The Tie of slaves on master edges with their weights, with the CSR over the master nodes
+    (entries sorted by master, then slave: a fixed gather order)."""
+    flat_m = masters.ravel()
+    flat_w = weights.ravel()
+    flat_s = np.repeat(np.arange(len(slaves)), 2)
+    keep = flat_w > 0.0
+    flat_m, flat_w, flat_s = flat_m[keep], flat_w[keep], flat_s[keep]
+    order = np.lexsort((flat_s, flat_m))
+    flat_m, flat_w, flat_s = flat_m[order], flat_w[order], flat_s[order]
+    m_nodes, counts = np.unique(flat_m, return_counts=True)
+    ptr = np.zeros(len(m_nodes) + 1, dtype=np.int64)
+    np.cumsum(counts, out=ptr[1:])
+    return Tie(slaves, masters, weights, ptr, m_nodes.astype(np.int64), flat_s.astype(np.int64), flat_w)
+
+
 def build_tie(nodes, slave_ids, master_edges, tol=1e-9) -> Tie:
     """Tie each slave node to the master edge it lies on.
 
@@ -52,17 +68,7 @@ def build_tie(nodes, slave_ids, master_edges, tol=1e-9) -> Tie:
             raise ValueError(f"slave node {s} at {p.tolist()} is not on the master face (distance {d[j]:.3g})")
         masters[k] = master_edges[j]
         weights[k] = (1.0 - tc[j], tc[j])
-    flat_m = masters.ravel()
-    flat_w = weights.ravel()
-    flat_s = np.repeat(np.arange(len(slave_ids)), 2)
-    keep = flat_w > 0.0
-    flat_m, flat_w, flat_s = flat_m[keep], flat_w[keep], flat_s[keep]
-    order = np.lexsort((flat_s, flat_m))
-    flat_m, flat_w, flat_s = flat_m[order], flat_w[order], flat_s[order]
-    m_nodes, counts = np.unique(flat_m, return_counts=True)
-    ptr = np.zeros(len(m_nodes) + 1, dtype=np.int64)
-    np.cumsum(counts, out=ptr[1:])
-    return Tie(slave_ids, masters, weights, ptr, m_nodes.astype(np.int64), flat_s.astype(np.int64), flat_w)
+    return tie_of(slave_ids, masters, weights)
 
 
 @njit(cache=True, parallel=True)

@@ -11,8 +11,9 @@ truncated, corrupted, incomplete — also a frame failing its checksum during th
 listed with its file and reason and skipped; cases failed or not yet run in the campaign
 store are listed from their `status.json`. The numbers come from the result's `/summary`
 when it holds them, otherwise they are computed from `/history` and the frames with the
-analysis functions of `cfrpcut.report` (steady, surface, chip, quasistatic); a value that
-can be neither read nor computed is left missing (NaN / empty), with a note saying why.
+analysis functions (`cfrpcut.analysis`: steady, surface, quasistatic — the ones the solvers
+use for `/summary` — and `cfrpcut.report.chip`); a value that can be neither read nor
+computed is left missing (NaN / empty), with a note saying why.
 """
 
 from __future__ import annotations
@@ -24,11 +25,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from cfrpcut.analysis.surface import DAMAGE_THRESHOLD  # noqa: F401 - part of this module's API
 from cfrpcut.report import tables
-
-#: SPH damage state is a 0/1 flag per particle (matrix: damaged, fibre: failed); a node
-#: counts as damaged above one half, which also reads a continuous D ∈ [0, 1] as "half failed"
-DAMAGE_THRESHOLD = 0.5
 
 
 @dataclass
@@ -136,7 +134,7 @@ def _frames_or_none(res):
 def analyse_result(res, alias: str | None = None, status: dict | None = None) -> tuple[dict, dict]:
     """(row of forces.csv, extras for the plots) from a ResultFile. Raises ResultFileError
     if a frame turns out to be corrupted."""
-    from cfrpcut.report import steady
+    from cfrpcut.analysis import steady
 
     status = status or {}
     s, a, h = res.summary or {}, res.scene_attrs or {}, res.history or {}
@@ -155,7 +153,7 @@ def analyse_result(res, alias: str | None = None, status: dict | None = None) ->
         notes.append("complete_physics = false in /summary")
     extras: dict[str, Any] = {"alias": row["alias"], "method": row["method"], "theta_deg": row["theta_deg"]}
 
-    # --- forces: /summary, else recomputed from /history with report/steady.py
+    # --- forces: /summary, else recomputed from /history with analysis/steady.py
     width_mm = _f(a.get("strip_width_um")) * 1e-3  # 3D: forces of the strip, per its width
     x_um = (np.asarray(h["tool_displacement_m"], dtype=np.float64) * 1e6
             if "tool_displacement_m" in h and len(h["tool_displacement_m"]) >= 2 else None)
@@ -225,7 +223,7 @@ def analyse_result(res, alias: str | None = None, status: dict | None = None) ->
     qs_keys = ("ke_over_ie", "viscous_ratio", "energy_balance_error", "ke_ok", "viscous_ok", "quasi_static")
     if all(k not in s for k in ("ke_over_ie", "quasi_static")) and h:
         try:
-            from cfrpcut.report.quasistatic import quasi_static
+            from cfrpcut.analysis.quasistatic import quasi_static
             w0 = int(np.searchsorted(x_um, window[0])) if (window and x_um is not None) else 0
             s = {**s, **quasi_static(h, w0).as_dict()}
         except (KeyError, ValueError, IndexError) as e:
@@ -241,7 +239,8 @@ def analyse_result(res, alias: str | None = None, status: dict | None = None) ->
         row[k] = _f(s.get(k))
     row["recovery_converged"] = _flag(s.get("recovery_converged"))
     row["damage_depth_um"] = _f(s.get("damage_depth_um", s.get("failed_element_depth_um")))
-    row["damage_depth_kind"] = ("summary" if np.isfinite(row["damage_depth_um"]) else None)
+    row["damage_depth_kind"] = ((s.get("damage_depth_kind") or "summary") if np.isfinite(row["damage_depth_um"])
+                                else None)
     row["chip_morphology"] = s.get("chip_morphology")
     row["chip_largest_fraction"] = _f(s.get("chip_largest_fraction"))
     row["chip_n_fragments"] = _f(s.get("chip_n_fragments"))
@@ -257,7 +256,7 @@ def analyse_result(res, alias: str | None = None, status: dict | None = None) ->
 def _ke_viscous_only(h, x_um, window) -> dict:
     """KE/IE and viscous ratio (and the flags they decide) when the energy balance cannot be
     formed (no external work in the history): quasi-static needs only these two."""
-    from cfrpcut.report import quasistatic as rq
+    from cfrpcut.analysis import quasistatic as rq
 
     ke, ie = rq.term(h, "kinetic"), rq.term(h, "internal")
     if ke is None or ie is None:
@@ -281,7 +280,7 @@ def _analyse_frames(res, row: dict, notes: list[str], extras: dict) -> None:
     extras["last_frame"] = last
     extras["tool_outline_um"] = res.scene.get("tool_outline_um")
     try:
-        from cfrpcut.report.surface import tool_x_of_frame_um
+        from cfrpcut.analysis.surface import tool_x_of_frame_um
         extras["tool_xy_um"] = (tool_x_of_frame_um(last, res.scene),
                                 float(np.asarray(res.scene["tool_start_um"])[1]))
     except (KeyError, IndexError):
@@ -299,15 +298,17 @@ def _analyse_frames(res, row: dict, notes: list[str], extras: dict) -> None:
 
 
 def _frames_sph(res, row, last, notes) -> None:
-    from cfrpcut.report import chip, surface
+    from cfrpcut.analysis import surface
+    from cfrpcut.report import chip
 
     a, frames = res.scene_attrs, res.frames
     need_bb = not np.isfinite(row["bouncing_back_um"])
+    anchor0 = surface.frame_anchor(frames[0], a)  # the fixed bottom layer (frame_anchor)
     if need_bb or row["recovery_converged"] is None:
         travel, ys, m = [], [], None
         for i in range(len(frames)):
             fr = frames[i] if i < len(frames) - 1 else last
-            m = surface.measure_sph_frame(fr, res.scene, a)
+            m = surface.measure_sph_frame(fr, res.scene, a, anchor=anchor0)
             travel.append(surface.tool_x_of_frame_um(fr, res.scene))
             ys.append(m.mean_surface_um if m.valid else float("nan"))
         if need_bb:
@@ -319,17 +320,11 @@ def _frames_sph(res, row, last, notes) -> None:
                              "(not yet machined or empty)")
         if row["recovery_converged"] is None:
             row["recovery_converged"] = surface.recovery_converged(travel, ys)
-    pos = np.asarray(last["position_m"], dtype=np.float64)[:, :2] * 1e6
-    alive = np.asarray(last["alive"], bool) if "alive" in last else np.ones(pos.shape[0], bool)
-    sp = float(a["resolution_um"])
     if not np.isfinite(row["damage_depth_um"]):
         if "damage" in last:
-            anchor = alive & (pos[:, 1] <= pos[alive, 1].min() + sp)
-            bulk = surface.connected_to(surface.link_components(pos, surface.LINK_FACTOR * sp, alive), anchor)
-            damaged = np.asarray(last["damage"], dtype=np.float64) > DAMAGE_THRESHOLD
-            row["damage_depth_um"] = surface.damage_depth_um(pos, damaged, bulk, float(a["cutting_plane_y_um"]),
-                                                             0.5 * sp)
-            row["damage_depth_kind"] = "damaged bulk particles"
+            from cfrpcut.analysis.monitor import SPH_DAMAGE_KIND
+            row["damage_depth_um"] = surface.damage_depth_sph_frame(last, a, anchor=anchor0)
+            row["damage_depth_kind"] = SPH_DAMAGE_KIND
         else:
             notes.append("damage depth: the frames hold no damage field")
     if row["chip_morphology"] is None:
@@ -344,8 +339,12 @@ def _frames_sph(res, row, last, notes) -> None:
 
 def _frames_fem(res, row, last, notes) -> None:
     """FEM frames need `elements` (ne, k) and `element_alive` (ne,) (the assumption of
-    docs/analysis.md "ParaView"); without them nothing is measured and a note says so."""
-    from cfrpcut.report import chip, surface
+    docs/analysis.md "ParaView"); without them nothing is measured and a note says so. The
+    frames do not hold the cohesive and tie links that connect the micro zone's layers to the
+    bulk during the run (analysis.surface.measure_fem_frame): the run's /summary values are
+    the ones to use; these are for result files written before the solver measured them."""
+    from cfrpcut.analysis import surface
+    from cfrpcut.report import chip
 
     a = res.scene_attrs
     el = last.get("elements", res.scene.get("elements"))
@@ -356,27 +355,26 @@ def _frames_fem(res, row, last, notes) -> None:
         return
     el = np.asarray(el, dtype=np.int64)
     ea = np.asarray(ea, bool)
+    last = {**dict(last), "elements": el, "element_alive": ea}  # the mesh may sit in /scene
     first = res.frames[0]
+    anchor0 = surface.frame_anchor({**dict(first), "elements": el}, a) if "element_alive" in first else None
     pos0 = np.asarray(first["position_m"], dtype=np.float64)[:, :2] * 1e6
     pos = np.asarray(last["position_m"], dtype=np.float64)[:, :2] * 1e6
     h = float(a["resolution_um"])
     y_cut = float(a["cutting_plane_y_um"])
     if not np.isfinite(row["damage_depth_um"]):
-        # failed-element depth: the deepest initial position of a node of a deleted element
-        dead = ~ea
-        row["damage_depth_um"] = (max(0.0, y_cut - float(pos0[np.unique(el[dead]), 1].min()))
-                                  if dead.any() else 0.0)
-        row["damage_depth_kind"] = "failed elements"
+        from cfrpcut.analysis.monitor import FEM_DAMAGE_KIND
+        row["damage_depth_um"] = surface.damage_depth_fem_frame(
+            last, a, element_alive0=first.get("element_alive"), anchor=anchor0)
+        row["damage_depth_kind"] = FEM_DAMAGE_KIND
+        notes.append("FEM damage depth and surface from the frames, without the cohesive/tie links")
     live_nodes = np.zeros(pos.shape[0], bool)
     live_nodes[np.unique(el[ea])] = True
     anchor = live_nodes & (pos[:, 1] <= pos[live_nodes, 1].min() + h)
     tool_x = surface.tool_x_of_frame_um(last, res.scene)
     tool_y = float(np.asarray(res.scene["tool_start_um"])[1])
     if not np.isfinite(row["bouncing_back_um"]):
-        m = surface.measure_fem(pos, el, ea, anchor, element_size_um=h, tool_x_um=tool_x, tool_y_um=tool_y,
-                                top_um=0.0, clearance_deg=float(a["clearance_deg"]),
-                                expected_bouncing_back_um=float(a["edge_radius_um"]),
-                                x_min_um=float(a["tool_contact_x_um"]) + float(a["depth_um"]))
+        m = surface.measure_fem_frame(last, res.scene, a, anchor=anchor0)
         if m.valid:
             row["bouncing_back_um"], row["actual_depth_of_cut_um"] = m.bouncing_back_um, m.actual_depth_of_cut_um
         else:

@@ -27,16 +27,14 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
 from cfrpcut.engine.tool_sdf import tool_sdf_many
-from cfrpcut.report.surface import (
+from cfrpcut.analysis.surface import (
     BIN_FACTOR,
     LINK_FACTOR,
-    _compact,
-    _union,
     connected_to,
     element_components,
+    label_elements_within,
     link_components,
     lowest_run_mask,
 )
@@ -66,28 +64,6 @@ def classify(fractions) -> str:
     if top < POWDER_MAX_FRACTION:
         return "powder"
     return "segmented"
-
-
-@njit(cache=True)
-def _label_elements_within(n_nodes, elements, alive, use):
-    """Union-find over live elements, linking only nodes inside `use`; -1 outside or orphan."""
-    parent = np.arange(n_nodes)
-    rank = np.zeros(n_nodes, np.int64)
-    seen = np.zeros(n_nodes, np.bool_)
-    for e in range(elements.shape[0]):
-        if not alive[e]:
-            continue
-        first = -1
-        for a in range(elements.shape[1]):
-            v = elements[e, a]
-            if v < 0 or not use[v]:
-                continue
-            seen[v] = True
-            if first < 0:
-                first = v
-            else:
-                _union(parent, rank, first, v)
-    return _compact(parent, seen)
 
 
 def chip_mask(pos0_um, pos_um, *, cutting_plane_y_um: float, top_um: float, tool_x_um: float, tool_y_um: float,
@@ -165,7 +141,7 @@ def morphology_fem(pos0_um, pos_um, masses, elements, alive_elements, anchor, *,
     chip = chip_mask(pos0_um, pos_um, cutting_plane_y_um=cutting_plane_y_um, top_um=top_um, tool_x_um=tool_x_um,
                      tool_y_um=tool_y_um, tool_geom_um=tool_geom_um, bulk=bulk, contact_um=gap,
                      bin_um=element_size_um, max_gap_um=gap, alive=in_live)
-    lab = _label_elements_within(n, el, al, chip.astype(np.bool_))
+    lab = label_elements_within(n, el, al, chip.astype(np.bool_))
     chip = chip & (lab >= 0)
     attached = lab[chip & bulk]
     return _result(chip, lab, masses, attached)
@@ -186,7 +162,7 @@ def phase_masses(phase) -> np.ndarray:
 def morphology_sph_frame(frame0, frame, scene, scene_attrs, select=None) -> ChipResult:
     """`morphology_sph` on a result frame, frame0 giving the initial positions (frame 0);
     masses from the phase (`phase_masses`); tool and spacing as `surface.measure_sph_frame`."""
-    from cfrpcut.report.surface import tool_x_of_frame_um
+    from cfrpcut.analysis.surface import tool_x_of_frame_um
 
     pos0 = np.asarray(frame0["position_m"], dtype=np.float64)[:, :2] * 1e6
     pos = np.asarray(frame["position_m"], dtype=np.float64)[:, :2] * 1e6

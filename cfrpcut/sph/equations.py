@@ -31,6 +31,7 @@ SXY = 3
 #: artificial-viscosity modes
 AV_APPROACHING = 0  # Monaghan: pairs with v_ij·x_ij < 0
 AV_COMPRESSION = 1  # … and only where the pair is in volumetric compression (div v_i + div v_j < 0)
+AV_RECONSTRUCTED = 2  # … on the residual of the linear velocity reconstruction only (docs/sph.md)
 
 #: tensile-instability control
 TENSILE_OFF = 0
@@ -60,24 +61,63 @@ def _artificial_stress(sxx, syy, sxy, eps):
     return r2 + (r1 - r2) * pxx, (r1 - r2) * pxy, r2 + (r1 - r2) * pyy
 
 
-@njit(cache=True, parallel=True, fastmath=FASTMATH)
+#: hg_shape columns: the particle's stiff axis (a_x, a_y) and the dimensionless factors of its
+#: longitudinal modulus along a direction n, φ(n) = A c⁴ + B c² s² + D s⁴ with c = n·a,
+#: s² = 1 − c² (docs/sph.md "Hourglass control and viscosity that
+#: follow the material"); isotropic: (1, 2, 1)
+HG_AX = 0
+HG_AY = 1
+HG_A = 2
+HG_B = 3
+HG_D = 4
+HG_NSHAPE = 5
+
+
+@njit(cache=True)
 def rhs(x, v, m, rho, stress, lc, gradv, c, start, nbr, h, kind,
         alpha, beta, eta, av_mode, tc_mode, tc_coef, ts_n, w_dp, x_ref, F, e_hg,
         force, fterm, p_stress, p_visc, p_ts):
+    """`rhs_dir` with an isotropic hourglass stiffness (φ = 1 in every direction): the
+    signature of the verification scaffolding and the benchmarks."""
+    rhs_dir(x, v, m, rho, stress, lc, gradv, c, start, nbr, h, kind,
+            alpha, beta, eta, av_mode, tc_mode, tc_coef, ts_n, w_dp, x_ref, F, e_hg,
+            np.zeros((0, HG_NSHAPE)), False, False, force, fterm, p_stress, p_visc, p_ts,
+            np.empty(x.shape[0]))
+
+
+@njit(cache=True, inline="always")
+def _dir_factor(hg_shape, i, nx, ny):
+    """φ_i(n) = A c⁴ + B c² s² + D s⁴, c = n·a_i (the longitudinal modulus along n over e_hg)."""
+    cc = nx * hg_shape[i, HG_AX] + ny * hg_shape[i, HG_AY]
+    c2 = cc * cc
+    s2 = 1.0 - c2
+    return hg_shape[i, HG_A] * c2 * c2 + hg_shape[i, HG_B] * c2 * s2 + hg_shape[i, HG_D] * s2 * s2
+
+
+@njit(cache=True, parallel=True, fastmath=FASTMATH)
+def rhs_dir(x, v, m, rho, stress, lc, gradv, c, start, nbr, h, kind,
+            alpha, beta, eta, av_mode, tc_mode, tc_coef, ts_n, w_dp, x_ref, F, e_hg, hg_shape,
+            hg_dir, av_dir, force, fterm, p_stress, p_visc, p_ts, k_hg):
     """The SPH right-hand side: pair forces and their power, gathered per particle.
 
     Inputs: x, v (n, 2) m, m/s; m (n,) kg/m; rho (n,) kg/m³; stress (n, 6) Pa (Voigt
     xx, yy, zz, xy, yz, xz); lc (n, 2, 2) correction matrices and gradv (n, 2, 2) from
     `gradient.kinematics`; c (n,) sound speed (m/s) of each particle's material; (start, nbr)
     CSR neighbour lists; h (m); kind kernel id. Artificial viscosity: alpha, beta, eta,
-    av_mode (AV_APPROACHING or AV_COMPRESSION); alpha = beta = 0 switches it off.
+    av_mode (AV_APPROACHING, AV_COMPRESSION or AV_RECONSTRUCTED); alpha = beta = 0 switches it
+    off.
     Tensile-instability / hourglass control, tc_mode:
       TENSILE_OFF;
       TENSILE_ARTIFICIAL_STRESS: tc_coef = ε (0.3), ts_n integer exponent (4), w_dp = W(Δp, h)
         with Δp the initial spacing;
       TENSILE_HOURGLASS: tc_coef = α_hg, x_ref (n, 2) reference positions, F (n, 2, 2)
         deformation gradients from them, e_hg (n,) the modulus of each particle (Pa; the
-        caller scales it down for damage/plasticity). Arrays unused by a mode may be dummies.
+        caller scales it down for damage/plasticity), hg_shape (n, HG_NSHAPE) its direction
+        dependence (an anisotropic phase's longitudinal modulus along n over e_hg0, φ_i(n)),
+        or (0, HG_NSHAPE) for φ = 1 (isotropic); with hg_dir the pair spring uses
+        e_i φ_i(x̂_ij). Arrays unused by a mode may be dummies. av_dir (with hg_shape given):
+        the viscosity's signal speed is the longitudinal wave speed along the pair,
+        c_i √φ_i(x̂_ij), instead of c_i.
 
     Outputs: force (n, 2) N/m, *added to* (the engine zeroes f at the start of a step and every
     contributor adds); fterm (n, 6) the three parts of it (overwritten): stress (0, 1),
@@ -88,13 +128,19 @@ def rhs(x, v, m, rho, stress, lc, gradv, c, start, nbr, h, kind,
       p_stress: stress power of the stress forces, Σ_i p_stress_i = Σ_i V_i σ_i : (∇v)_i
                 (when gradv came from the same x, v, V);
       p_visc:   dissipation of the artificial viscosity (≥ 0 per pair);
-      p_ts:     power absorbed by the tensile / hourglass control.
+      p_ts:     power absorbed by the tensile / hourglass control;
+    k_hg (n,) (overwritten): K_i = Σ_j α_hg ½(E_i + E_j) V_i V_j W_ij / h² over the hourglass
+    control's pairs (N/m² per unit width; 0 in the other modes), the summed spring stiffness
+    of the control's stable step (sph.step.hourglass_dt), with the isotropic Ē also when the
+    springs are direction-aware, as that step had it — gathered here from this pass's
+    kernel values instead of a second neighbour pass.
 
     Pair force on i from j (∇W_ij = F(r)(x_i − x_j), V = m/ρ):
       f_ij = V_i V_j (σ_i L_i + σ_j L_j) ∇W_ij                           stress divergence
            − m_i m_j Π_ij ∇W_ij                                          Monaghan viscosity
            + V_i V_j (W_ij / W(Δp))^n (R_i + R_j) ∇W_ij                   artificial stress
         or + α_hg Ē V_i V_j W_ij (ε_ij·x_ij) x_ij / (r² h²)                    hourglass control
+    with Ē = ½(e_i φ_i(x̂_ij) + e_j φ_j(x̂_ij)).
     each term antisymmetric (f_ji = −f_ij): linear momentum is conserved to round-off.
     """
     n = x.shape[0]
@@ -103,6 +149,8 @@ def rhs(x, v, m, rho, stress, lc, gradv, c, start, nbr, h, kind,
     use_ts = tc_mode == TENSILE_ARTIFICIAL_STRESS and tc_coef > 0.0
     use_hg = tc_mode == TENSILE_HOURGLASS and tc_coef > 0.0
     use_av = alpha > 0.0 or beta > 0.0
+    use_dir = hg_dir and hg_shape.shape[0] == n
+    use_av_dir = av_dir and hg_shape.shape[0] == n
     inv_wdp = 1.0 / w_dp if w_dp > 0.0 else 0.0
     inv_h2 = 1.0 / (h * h)
     # per-particle pre-pass (no scatter): P_i = V_i σ_i L_i (2×2, not symmetric) and
@@ -162,6 +210,7 @@ def rhs(x, v, m, rho, stress, lc, gradv, c, start, nbr, h, kind,
         ps = 0.0
         pv = 0.0
         pt = 0.0
+        kk = 0.0
         for k in range(start[i], start[i + 1]):
             j = nbr[k]
             dx = xi - x[j, 0]
@@ -188,10 +237,30 @@ def rhs(x, v, m, rho, stress, lc, gradv, c, start, nbr, h, kind,
             ps -= 0.5 * (fsx * dvx + fsy * dvy)
             if use_av:
                 vr = dvx * dx + dvy * dy
-                if vr < 0.0 and (av_mode == AV_APPROACHING
+                if av_mode == AV_RECONSTRUCTED and vr < 0.0:
+                    # residual of the linear reconstruction, δv_ij = v_ij − ½(∇v_i + ∇v_j) x_ij:
+                    # zero for every linear velocity field (the corrected gradient is exact),
+                    # so smooth flow is not damped; the approach speed is the smaller of the
+                    # actual and the residual one (both < 0), so the force still opposes the
+                    # actual approach and every pair dissipates (p ≥ 0)
+                    rvx = dvx - 0.5 * ((gradv[i, 0, 0] + gradv[j, 0, 0]) * dx
+                                       + (gradv[i, 0, 1] + gradv[j, 0, 1]) * dy)
+                    rvy = dvy - 0.5 * ((gradv[i, 1, 0] + gradv[j, 1, 0]) * dx
+                                       + (gradv[i, 1, 1] + gradv[j, 1, 1]) * dy)
+                    vres = rvx * dx + rvy * dy
+                    vr = vres if vres > vr else vr
+                if vr < 0.0 and (av_mode != AV_COMPRESSION
                                  or div_i + gradv[j, 0, 0] + gradv[j, 1, 1] < 0.0):
                     mu = h * vr / (r2 + eta2h2)
-                    pi_ij = (-alpha * 0.5 * (ci + c[j]) * mu + beta * mu * mu) / (0.5 * (rhoi + rho[j]))
+                    if use_av_dir:
+                        # signal speed along the line of centres: √(n⊗n:C:n⊗n / ρ) per side
+                        nx = dx / r
+                        ny = dy / r
+                        cbar = 0.5 * (ci * math.sqrt(_dir_factor(hg_shape, i, nx, ny))
+                                      + c[j] * math.sqrt(_dir_factor(hg_shape, j, nx, ny)))
+                    else:
+                        cbar = 0.5 * (ci + c[j])
+                    pi_ij = (-alpha * cbar * mu + beta * mu * mu) / (0.5 * (rhoi + rho[j]))
                     q = -mi * m[j] * pi_ij
                     fvx = q * gx
                     fvy = q * gy
@@ -231,7 +300,17 @@ def rhs(x, v, m, rho, stress, lc, gradv, c, start, nbr, h, kind,
                     # reset): those grow as 1/r² when a pair closes up (a damaged matrix
                     # particle squeezed past a fibre particle under the flank) beyond any
                     # stable step (docs/sph.md "Tensile control in cutting")
-                    q = tc_coef * 0.5 * (ehg_i + e_hg[j]) * vi * vj * w * (ex * dx + ey * dy) * inv_h2 / r2
+                    if use_dir:
+                        # the modulus of each particle along the pair (docs/sph.md): a fibre's
+                        # spring is C11 along its axis, C22 across it
+                        nx = dx / r
+                        ny = dy / r
+                        ebar = 0.5 * (ehg_i * _dir_factor(hg_shape, i, nx, ny)
+                                      + e_hg[j] * _dir_factor(hg_shape, j, nx, ny))
+                    else:
+                        ebar = 0.5 * (ehg_i + e_hg[j])
+                    q = tc_coef * ebar * vi * vj * w * (ex * dx + ey * dy) * inv_h2 / r2
+                    kk += tc_coef * 0.5 * (ehg_i + e_hg[j]) * vi * vj * w * inv_h2
                     ftx = q * dx
                     fty = q * dy
                     ftx_s += ftx
@@ -248,6 +327,7 @@ def rhs(x, v, m, rho, stress, lc, gradv, c, start, nbr, h, kind,
         p_stress[i] = ps
         p_visc[i] = pv
         p_ts[i] = pt
+        k_hg[i] = kk
 
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH)

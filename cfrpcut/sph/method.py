@@ -47,8 +47,11 @@ NBR_CAPACITY_FACTOR = 3.0
 # docs/sph.md verified on the tension plate (1; 0.1 does not stabilise it), its pair springs
 # normalised by h² (bounded stiffness), reference updated at each list build, stiffness scaled
 # by damage and switched off on failed particles, and the springs in the stable step (sph.step;
-# docs/sph.md "Tensile control in cutting: root cause and fix"). With it the quickstart
-# completes; the control still raises Fc well above the control-off run (measured there).
+# docs/sph.md "Tensile control in cutting: root cause and fix"). Options measured in docs/sph.md
+# "Hourglass control and viscosity that follow the material": a spring modulus following the
+# matrix tangent or each particle's modulus along the pair (both off: neither lowered the
+# control's share), the viscosity's signal speed along the pair (on). The control still raises
+# Fc well above the control-off run.
 HOURGLASS_ALPHA = 1.0  # the default of `method.hourglass_alpha` (config), for the Python API
 
 
@@ -73,6 +76,9 @@ class SphParams:
     hg_reference_update: bool = True
     hg_dt: bool = True
     hg_off_failed: bool = True
+    hg_plastic_tangent: bool = False  # matrix in plastic flow: spring modulus × H/(H + 3G)
+    hg_directional: bool = False      # spring modulus n⊗n:C:n⊗n along the pair (fibre, EHM)
+    av_directional: bool = True       # viscosity signal speed along the pair, c √φ(n)
 
     @property
     def h(self) -> float:
@@ -112,6 +118,9 @@ class SphParams:
         p[S.P_HG_RESET] = 1.0 if self.hg_reference_update else 0.0
         p[S.P_HG_DT] = 1.0 if self.hg_dt else 0.0
         p[S.P_HG_FAILED] = 1.0 if self.hg_off_failed else 0.0
+        p[S.P_HG_TANGENT] = 1.0 if self.hg_plastic_tangent else 0.0
+        p[S.P_HG_DIR] = 1.0 if self.hg_directional else 0.0
+        p[S.P_AV_DIR] = 1.0 if self.av_directional else 0.0
         return p
 
 
@@ -121,6 +130,30 @@ def phase_moduli(props: dict) -> dict:
     return {MATRIX: P.matrix_p_wave_modulus(props["matrix"]),
             FIBRE: P.orthotropic_p_wave_modulus(props["fibre"]),
             EHM: P.orthotropic_p_wave_modulus(props["ehm"])}
+
+
+def hg_shape_rows(phase: np.ndarray, props: dict, moduli: dict) -> np.ndarray:
+    """hg_shape (n, 5) at F = I (equations.HG_*): the stiff axis a and the factors of the
+    longitudinal modulus along n, n⊗n : C : n⊗n = C11 c⁴ + 2(C12 + 2 C66) c²s² + C22 s⁴ in the
+    material axes (c = n·a), over the phase's e_hg0 (its largest P-wave modulus, so φ ≤ 1).
+    Matrix: isotropic, φ = 1 (factors 1, 2, 1)."""
+    from cfrpcut.materials import props as P
+    out = np.zeros((phase.shape[0], eq.HG_NSHAPE))
+    out[:, eq.HG_AX] = 1.0
+    out[:, eq.HG_A] = 1.0
+    out[:, eq.HG_B] = 2.0
+    out[:, eq.HG_D] = 1.0
+    for ph, key in ((FIBRE, "fibre"), (EHM, "ehm")):
+        pr = props[key]
+        c = pr[P.ORTHO_C0:P.ORTHO_C0 + 9]          # C11 C22 C33 C12 C23 C13 C66(xy) C44 C55
+        e0 = moduli[ph]
+        sel = phase == ph
+        out[sel, eq.HG_AX] = pr[P.ORTHO_Q0]          # material axis 1: Q0 e1
+        out[sel, eq.HG_AY] = pr[P.ORTHO_Q0 + 3]
+        out[sel, eq.HG_A] = c[0] / e0
+        out[sel, eq.HG_B] = 2.0 * (c[3] + 2.0 * c[6]) / e0
+        out[sel, eq.HG_D] = c[1] / e0
+    return out
 
 
 def method_arrays(p: Particles, props: dict, params: SphParams, fibre_d2: float = 0.8) -> dict:
@@ -148,6 +181,7 @@ def method_arrays(p: Particles, props: dict, params: SphParams, fibre_d2: float 
         props_ehm=np.ascontiguousarray(props["ehm"], np.float64),
         prm=prm, ist=np.zeros(S.NIST, np.int64), wacc=np.zeros(S.NWACC), r_old=np.zeros(3),
         r_new=np.zeros(3), vol=np.zeros(n), bad=np.zeros(n, np.uint8), e_hg0=M.copy(), F_hg=eye.copy(), rho_scratch=p.rho0.copy(),
+        hg_shape=hg_shape_rows(p.phase.astype(np.int64), props, mod),
     )
     d["prm"][S.P_FIBRE_D2] = fibre_d2
     assert tuple(d) == S.DATA_FIELDS
@@ -278,7 +312,7 @@ def summarise(case, model: SphModel, hist: dict, timing: dict) -> dict:
     x_um = hist["tool_displacement_m"] * 1e6
     contact_travel = scene.tool_contact_x_um - scene.tool_start_um[0]
     try:
-        from cfrpcut.report import steady as rs
+        from cfrpcut.analysis import steady as rs
         period = rules.period_along_cut_um(float(case.workpiece.fibre_orientation_deg),
                                            case.period_normal_um)
         transient = rs.default_transient_um(case.cut.depth_um, contact_travel)
@@ -289,7 +323,12 @@ def summarise(case, model: SphModel, hist: dict, timing: dict) -> dict:
         out["steady_period_um"] = period
         chk = rs.steadiness(x_um, hist["Fc_N_per_mm"], period, transient)
         out["steady"] = bool(chk.steady)
-        w0 = int(np.searchsorted(x_um, fc.window_start_um)) if fc.n_blocks > 0 else 0
+        # the quasi-static flags are taken over the steady window, or, when the cut holds none
+        # (the quickstart), over the cut after the transient: from t = 0 KE/IE starts at
+        # first contact, where IE → 0 and the ratio means nothing (docs/sph.md)
+        w0 = min(int(np.searchsorted(x_um, fc.window_start_um if fc.n_blocks > 0 else transient)),
+                 max(x_um.size - 1, 0))
+        out["quasi_static_from_um"] = float(x_um[w0]) if x_um.size else 0.0
         # not the steady window: the travel-weighted mean over the whole cut after the
         # transient, so a cut too short for one p-block (the quickstart) still reports a force
         after = x_um >= transient
@@ -304,7 +343,7 @@ def summarise(case, model: SphModel, hist: dict, timing: dict) -> dict:
         out["steady_note"] = f"steady statistics unavailable: {type(e).__name__}: {e}"
         w0 = 0
     try:
-        from cfrpcut.report import quasistatic as rq
+        from cfrpcut.analysis import quasistatic as rq
         q = rq.quasi_static(hist, w0)
         out.update(q.as_dict())
     except Exception as e:  # noqa: BLE001
@@ -315,8 +354,6 @@ def summarise(case, model: SphModel, hist: dict, timing: dict) -> dict:
     out["residual_J_per_m"] = float(res[-1])
     out["energy_residual_ratio"] = (float(abs(res[-1]) / abs(w_ext[-1] - w_ext[0]))
                                     if w_ext[-1] != w_ext[0] else float("nan"))
-    out["not_measured"] = ("bouncing back, actual depth of cut, recovery flag and damage depth "
-                           "are not extracted yet (issue 5, later increment)")
     return out
 
 
@@ -329,16 +366,20 @@ def run_sph(case, writer, progress=None, scene=None, checkpoint=None) -> dict:
     `complete_physics = False` and `health_failure` (the one-line diagnosis).
     checkpoint: an optional `cfrpcut.checkpoint.Checkpointer` (checkpoints, resume, signals)."""
     t0 = time.perf_counter()
+    from cfrpcut.analysis.monitor import for_run, run_measures, sph_monitor
     model = build_model(case, scene)
     st = model.state
+    mon, rule, stop = for_run(case, model.scene, lambda: sph_monitor(model.scene))
     r = drive_to_writer(st, S.run_block, t_end=model.t_end,
                         n_frames=max(int(case.output.n_frames), 0), writer=writer,
-                        frame=lambda: frame_of(st), progress=progress, checkpoint=checkpoint)
+                        frame=lambda: frame_of(st), progress=progress, checkpoint=checkpoint,
+                        monitor=mon, stop=stop)
     h, failure, t_end = r["history"], r["failure"], model.t_end
     timing = {"compile_and_first_step_s": r["compile_s"], "run_time_s": r["run_s"],
               "wall_time_s": time.perf_counter() - t0, "build_time_s": model.build_s,
               "particle_steps_per_s": st.n_nodes * st.step / max(r["run_s"], 1e-9)}
     summary = finish_summary(summarise(case, model, h, timing), failure, t_end)
+    summary.update(run_measures(mon, h, rule, r["stopped"], case.cut.stop_when_steady))
     writer.set_summary(summary)
     writer.update_provenance(ehm_zone=PROVENANCE_EHM, sph_params=asdict(model.params),
                              steps=st.step, wall_time_s=timing["wall_time_s"])

@@ -37,11 +37,10 @@ from cfrpcut.engine.layout import (I_STARTED, I_STEP, O_ARTSTRESS, O_DAMAGE, O_D
                                    O_PLASTIC, O_VISCOUS, S_DT, S_TIME)
 from cfrpcut.materials.ehm import ehm_update_plane
 from cfrpcut.materials.fibre import fibre_update_plane
-from cfrpcut.materials.matrix import matrix_update_plane
-from cfrpcut.materials.props import MAT_D
+from cfrpcut.materials.matrix import flow_stress, matrix_update_plane
+from cfrpcut.materials.props import MAT_D, MAT_G, ORTHO_Q0
 from cfrpcut.sph import equations as eq
 from cfrpcut.sph.gradient import kinematics
-from cfrpcut.sph.kernels import kernel_w
 from cfrpcut.sph.neighbours import build_verlet, max_displacement
 from cfrpcut.sph.timestep import stable_dt
 
@@ -51,6 +50,7 @@ DATA_FIELDS = (
     "lc", "gradv", "start", "nbr", "x_build", "fterm", "p_stress", "p_visc", "p_ts",
     "x_ref", "e_hg", "accel", "w_pl", "w_dmg", "props_fibre", "props_matrix", "props_ehm",
     "prm", "ist", "wacc", "r_old", "r_new", "vol", "bad", "e_hg0", "F_hg", "rho_scratch",
+    "hg_shape",
 )
 
 # prm: float64 parameters
@@ -73,7 +73,10 @@ P_FIBRE_D2 = 15    # fibre transverse damage d2 (scales the hourglass stiffness 
 P_HG_RESET = 16    # > 0: the hourglass reference is updated at every list build
 P_HG_DT = 17       # > 0: the stable step also bounds the hourglass springs (hourglass_dt)
 P_HG_FAILED = 18   # > 0: no hourglass control on damaged (failed) particles (e_hg = 0)
-NPRM = 20
+P_HG_TANGENT = 19  # > 0: a matrix particle in plastic flow gets the tangent stiffness (hg_modulus)
+P_HG_DIR = 20      # > 0: the springs use each particle's modulus along the pair (hg_shape)
+P_AV_DIR = 21      # > 0: the viscosity's signal speed is the wave speed along the pair (hg_shape)
+NPRM = 24
 
 # ist: int64 counters
 I_NNZ = 0          # pairs in the current lists
@@ -91,6 +94,14 @@ NWACC = 6
 
 
 @njit(cache=True)
+def copy_rows(src, dst):
+    """dst[:, :] = src for (n, 2) arrays, as a loop (see maintain_lists)."""
+    for i in range(src.shape[0]):
+        dst[i, 0] = src[i, 0]
+        dst[i, 1] = src[i, 1]
+
+
+@njit(cache=True)
 def maintain_lists(x, x_build, start, nbr, r_list, skin, ist, force):
     """Rebuild the CSR lists into the fixed-capacity arrays when forced or when a particle
     moved ≥ skin/2 since the last build. Raises when the capacity is exceeded."""
@@ -99,25 +110,31 @@ def maintain_lists(x, x_build, start, nbr, r_list, skin, ist, force):
         nnz = s_new[s_new.shape[0] - 1]
         if nnz > nbr.shape[0]:
             raise RuntimeError("SPH neighbour list capacity exceeded (particles piled up)")
-        start[:] = s_new
-        nbr[:nnz] = n_new
-        x_build[:, :] = x
+        # element loops, not slice assignments: those compile Numba's shape-mismatch error
+        # path with its string formatting, ~10 % of the cold compile of the block loop
+        for k in range(s_new.shape[0]):
+            start[k] = s_new[k]
+        for k in range(nnz):
+            nbr[k] = n_new[k]
+        copy_rows(x, x_build)
         ist[I_NNZ] = nnz
         ist[I_BUILDS] += 1
 
 
 @njit(cache=True)
-def _material_point(i, F_old, F, stress, shat, mstate, fstate, phase, pf, pm, pe):
-    """One particle's stress from its phase's shared kernel: (ok, Δw_p, Δw_damage) J/m³.
+def _material_point(ph, F_old, F, stress, shat, mstate, fstate, pf, pm, pe):
+    """One particle's stress from its phase's shared kernel: (ok, Δw_p, Δw_damage) J/m³;
+    ph its phase, the arrays its rows (F (2, 2), stress (6,), ...). Rows, not the particle
+    index: the prange index is uint64 in the parallel body and int64 where Numba first types
+    the loop, and an index argument compiled this (large) function twice.
     A separate (serial) function: the kernels are inline="always", and inlining them into a
     parfor body trips Numba's array analysis (0.68), so the prange below calls this one."""
-    ph = phase[i]
     if ph == 0:
-        return matrix_update_plane(F_old[i], F[i], shat[i], mstate[i], pm, stress[i])
+        return matrix_update_plane(F_old, F, shat, mstate, pm, stress)
     if ph == 1:
-        ok, dwd = fibre_update_plane(F[i], fstate[i], pf, stress[i])
+        ok, dwd = fibre_update_plane(F, fstate, pf, stress)
         return ok, 0.0, dwd
-    ok = ehm_update_plane(F[i], fstate[i], pe, stress[i])
+    ok = ehm_update_plane(F, fstate, pe, stress)
     return ok, 0.0, 0.0
 
 
@@ -129,47 +146,88 @@ def material_update(F_old, F, stress, shat, mstate, fstate, phase, m, rho, pf, p
     particle, J/m (density × current volume m/ρ); bad (n,) uint8: ok = False."""
     n = F.shape[0]
     for i in prange(n):
-        ok, dwp, dwd = _material_point(i, F_old, F, stress, shat, mstate, fstate, phase, pf, pm, pe)
+        ok, dwp, dwd = _material_point(phase[i], F_old[i], F[i], stress[i], shat[i], mstate[i],
+                                       fstate[i], pf, pm, pe)
         vol = m[i] / rho[i]
         w_pl[i] = dwp * vol
         w_dmg[i] = dwd * vol
         bad[i] = 0 if ok else 1
 
 
-@njit(cache=True, parallel=True)
-def hourglass_dt(x, x_ref, m, rho, e_hg, start, nbr, h, kind, alpha_hg, cfl, work):
+# forward-difference step of the hardening slope H = dσ_y/dε̄pl (the table is piecewise linear:
+# the difference is the segment's slope, exact but within HARDENING_FD of a breakpoint)
+HARDENING_FD = 1e-7
+
+
+@njit(cache=True, inline="always")
+def tangent_ratio(eps_pl, pm):
+    """G_ep / G = H / (H + 3G) of the J2 matrix in plastic flow at ε̄pl: the elastoplastic
+    tangent shear modulus over the elastic one, H = dσ_y/dε̄pl of the hardening table (0 beyond
+    its last point). docs/sph.md "Hourglass control and viscosity that follow the material"."""
+    H = (flow_stress(eps_pl + HARDENING_FD, pm) - flow_stress(eps_pl, pm)) / HARDENING_FD
+    if H <= 0.0:
+        return 0.0
+    return H / (H + 3.0 * pm[MAT_G])
+
+
+@njit(cache=True)
+def hg_axes(phase, F, pf, pe, hg_shape):
+    """The stiff axis of every fibre / EHM particle for the direction-aware springs: the
+    material axis 1, a = R Q0 e1 with R the rotation of F = RU (the axis the fibre kernel's
+    stress is built on, materials.fibre: G = R·Q0). Matrix rows are left as they are."""
+    for i in range(phase.shape[0]):
+        if phase[i] == 0:
+            continue
+        p = pf if phase[i] == 1 else pe
+        cs, sn = eq.polar_rotation(F[i, 0, 0], F[i, 0, 1], F[i, 1, 0], F[i, 1, 1])
+        a0x = p[ORTHO_Q0]
+        a0y = p[ORTHO_Q0 + 3]
+        hg_shape[i, eq.HG_AX] = cs * a0x - sn * a0y
+        hg_shape[i, eq.HG_AY] = sn * a0x + cs * a0y
+
+
+@njit(cache=True)
+def hg_modulus(phase, mstate, fstate, w_pl, e_hg0, pm, prm, e_hg):
+    """The hourglass stiffness e_hg (Pa) of every particle for the next force evaluation, from
+    its state after this step's material update: the intact elastic modulus e_hg0 (the phase's
+    P-wave modulus) while the particle responds elastically; for a matrix particle that flowed
+    plastically in this step (w_pl > 0) and P_HG_TANGENT, e_hg0 · H/(H + 3G), the tangent; once
+    failed (matrix `damaged`, fibre `damaged`) 0 with P_HG_FAILED, else the damaged modulus
+    (matrix (1 − D), fibre (1 − d2)). EHM: e_hg0. Serial (cheap, thread-independent).
+    docs/sph.md "Hourglass control and viscosity that follow the material"."""
+    for i in range(phase.shape[0]):
+        if phase[i] == 0:
+            if mstate[i, 2] > 0.5:
+                e_hg[i] = 0.0 if prm[P_HG_FAILED] > 0.0 else e_hg0[i] * (1.0 - pm[MAT_D])
+            elif prm[P_HG_TANGENT] > 0.0 and w_pl[i] > 0.0:
+                e_hg[i] = e_hg0[i] * tangent_ratio(mstate[i, 0], pm)
+            else:
+                e_hg[i] = e_hg0[i]
+        elif phase[i] == 1:
+            if fstate[i, 0] > 0.5:
+                e_hg[i] = 0.0 if prm[P_HG_FAILED] > 0.0 else e_hg0[i] * (1.0 - prm[P_FIBRE_D2])
+            else:
+                e_hg[i] = e_hg0[i]
+
+
+@njit(cache=True)
+def hourglass_dt(m, k_hg, cfl):
     """Stable step of the hourglass control's pair springs (s), min over particles.
 
     The control (equations.rhs, TENSILE_HOURGLASS) is a set of central springs of stiffness
     k_ij = α_hg Ē V_i V_j W_ij / h² (N/m per unit width). Their highest frequency is
     bounded (Gershgorin) by ω_i² ≤ 2 K_i / m_i, K_i = Σ_j k_ij, so central differences are
     stable for dt < √(2 m_i / K_i); the acoustic criterion (sph.timestep) does not see them.
-    Returns cfl·√(2 m_i / K_i) minimised serially over particles (thread-independent);
-    work (n,) scratch. 1e300 when no particle has a reference neighbour."""
-    n = x.shape[0]
-    r2max = 4.0 * h * h
-    for i in prange(n):
-        vi = m[i] / rho[i]
-        kk = 0.0
-        for k in range(start[i], start[i + 1]):
-            j = nbr[k]
-            rx0 = x_ref[i, 0] - x_ref[j, 0]
-            ry0 = x_ref[i, 1] - x_ref[j, 1]
-            rr02 = rx0 * rx0 + ry0 * ry0
-            if rr02 >= r2max:
-                continue
-            dx = x[i, 0] - x[j, 0]
-            dy = x[i, 1] - x[j, 1]
-            r = math.sqrt(dx * dx + dy * dy)
-            if r * r >= r2max:
-                continue
-            kk += alpha_hg * 0.5 * (e_hg[i] + e_hg[j]) * vi * (m[j] / rho[j]) \
-                * kernel_w(kind, r, h) / (h * h)
-        work[i] = cfl * math.sqrt(2.0 * m[i] / kk) if kk > 0.0 else 1e300
+    k_hg (n,): K_i as `equations.rhs_dir` gathers it in its pair loop (the springs of that
+    force evaluation: same positions, reference, moduli, volumes). Returns cfl·√(2 m_i / K_i)
+    minimised serially over particles (thread-independent); 1e300 when no particle has a
+    reference neighbour."""
     dt = 1e300
-    for i in range(n):
-        if work[i] < dt:
-            dt = work[i]
+    for i in range(m.shape[0]):
+        if k_hg[i] > 0.0:
+            t = cfl * math.sqrt(2.0 * m[i] / k_hg[i])
+            if t < dt:
+                dt = t
     return dt
 
 
@@ -179,7 +237,8 @@ def sph_rhs(x, v, f, active, step, t, dt, out, data):
     terms in out, lowers out[O_DT] to the SPH stable step for the physical masses."""
     (m_phys, rho, stress, shat, mstate, fstate, F, F_old, phase, c,
      lc, gradv, start, nbr, x_build, fterm, p_stress, p_visc, p_ts,
-     x_ref, e_hg, accel, w_pl, w_dmg, pf, pm, pe, prm, ist, wacc, r_old, r_new, vol, bad, e_hg0, F_hg, rho_scr) = data
+     x_ref, e_hg, accel, w_pl, w_dmg, pf, pm, pe, prm, ist, wacc, r_old, r_new, vol, bad, e_hg0, F_hg, rho_scr,
+     hg_shape) = data
     n = x.shape[0]
     h = prm[P_H]
     kind = int(prm[P_KIND])
@@ -191,7 +250,7 @@ def sph_rhs(x, v, f, active, step, t, dt, out, data):
         # measured from the configuration of the last build (x_ref = x, F_hg = I), so it
         # stays the non-affine part of the recent motion instead of the accumulated drift
         # of the integrated F from the positions under very large strain (docs/sph.md)
-        x_ref[:, :] = x
+        copy_rows(x, x_ref)
         for i in range(n):
             F_hg[i, 0, 0] = 1.0
             F_hg[i, 0, 1] = 0.0
@@ -204,10 +263,15 @@ def sph_rhs(x, v, f, active, step, t, dt, out, data):
     kinematics(x, v, vol, start, nb, h, kind, prm[P_LAM_FLOOR], lc, gradv)
     if dt > 0.0:
         # 3. deformation gradient and continuity density
-        F_old[:, :, :] = F
+        for i in range(n):                     # F_old = F (loops: see maintain_lists)
+            F_old[i, 0, 0] = F[i, 0, 0]
+            F_old[i, 0, 1] = F[i, 0, 1]
+            F_old[i, 1, 0] = F[i, 1, 0]
+            F_old[i, 1, 1] = F[i, 1, 1]
         eq.update_deformation(F, rho, gradv, dt)
         if prm[P_HG_RESET] > 0.0:
-            rho_scr[:] = rho                   # update_deformation also updates a density
+            for i in range(n):                 # update_deformation also updates a density
+                rho_scr[i] = rho[i]
             eq.update_deformation(F_hg, rho_scr, gradv, dt)
         # 4. material update (shared kernels)
         material_update(F_old, F, stress, shat, mstate, fstate, phase, m_phys, rho, pf, pm, pe,
@@ -216,26 +280,22 @@ def sph_rhs(x, v, f, active, step, t, dt, out, data):
             wacc[W_PLASTIC] += w_pl[i]
             wacc[W_DAMAGE] += w_dmg[i]
             ist[I_BAD] += bad[i]
-            # the hourglass stiffness follows the damaged modulus (the caller's job,
-            # equations.rhs): matrix (1 − D), fibre its weakest degraded direction (1 − d2)
-            # — or, with P_HG_FAILED, none at all once the particle has failed (docs/sph.md)
-            if phase[i] == 0:
-                if mstate[i, 2] > 0.5:
-                    e_hg[i] = 0.0 if prm[P_HG_FAILED] > 0.0 else e_hg0[i] * (1.0 - pm[MAT_D])
-                else:
-                    e_hg[i] = e_hg0[i]
-            elif phase[i] == 1:
-                if fstate[i, 0] > 0.5:
-                    e_hg[i] = 0.0 if prm[P_HG_FAILED] > 0.0 else e_hg0[i] * (1.0 - prm[P_FIBRE_D2])
-                else:
-                    e_hg[i] = e_hg0[i]
+        # the hourglass stiffness follows the particle's current response (the caller's job,
+        # equations.rhs): elastic, tangent in plastic flow, none once failed (docs/sph.md)
+        hg_modulus(phase, mstate, fstate, w_pl, e_hg0, pm, prm, e_hg)
+        if prm[P_HG_DIR] > 0.0 or prm[P_AV_DIR] > 0.0:
+            hg_axes(phase, F, pf, pe, hg_shape)
     # 5. forces; the work of each part over the step, ½dt (f_n + f_{n+1})·v_{n+½}
     eq.term_work_rates(fterm, v, n, r_old)
-    eq.rhs(x, v, m_phys, rho, stress, lc, gradv, c, start, nb, h, kind,
-           prm[P_ALPHA], prm[P_BETA], prm[P_ETA], int(prm[P_AV_MODE]), int(prm[P_TC_MODE]),
-           prm[P_TC_COEF], int(prm[P_TS_N]), prm[P_W_DP], x_ref,
-           F_hg if prm[P_HG_RESET] > 0.0 else F, e_hg,
-           f, fterm, p_stress, p_visc, p_ts)
+    F_ref = F_hg if prm[P_HG_RESET] > 0.0 else F
+    hg_dir = prm[P_HG_DIR] > 0.0
+    av_dir = prm[P_AV_DIR] > 0.0
+    eq.rhs_dir(x, v, m_phys, rho, stress, lc, gradv, c, start, nb, h, kind,
+               prm[P_ALPHA], prm[P_BETA], prm[P_ETA], int(prm[P_AV_MODE]), int(prm[P_TC_MODE]),
+               prm[P_TC_COEF], int(prm[P_TS_N]), prm[P_W_DP], x_ref, F_ref, e_hg,
+               hg_shape, hg_dir, av_dir, f, fterm, p_stress, p_visc, p_ts, vol)
+    # (vol now holds K_i of the hourglass springs, for hourglass_dt below: scratch, rewritten
+    # before the next step's kinematics)
     eq.term_work_rates(fterm, v, n, r_new)
     if dt > 0.0:
         wacc[W_STRESS] += 0.5 * dt * (r_old[0] + r_new[0])
@@ -255,8 +315,7 @@ def sph_rhs(x, v, f, active, step, t, dt, out, data):
         accel[i, 1] = f[i, 1] / m_phys[i]
     dts = stable_dt(h, c, v, accel, prm[P_ALPHA], prm[P_BETA], prm[P_CFL], prm[P_CFL_A])
     if prm[P_HG_DT] > 0.0 and int(prm[P_TC_MODE]) == eq.TENSILE_HOURGLASS and prm[P_TC_COEF] > 0.0:
-        dth = hourglass_dt(x, x_ref, m_phys, rho, e_hg, start, nb, h, kind, prm[P_TC_COEF],
-                           prm[P_CFL], vol)       # vol: scratch (rewritten at the next step)
+        dth = hourglass_dt(m_phys, vol, prm[P_CFL])
         if dth < dts:
             dts = dth
     if dts < out[O_DT]:

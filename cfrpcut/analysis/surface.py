@@ -37,6 +37,15 @@ LINK_FACTOR = 1.5  # SPH link distance in spacings (see module docstring)
 BIN_FACTOR = 2.0  # SPH x-bin width in spacings: ~2 particles per spacing of height per bin
 RECOVERY_TRAVEL_UM = 10.0  # DESIGN.md: change over the last 10 µm of travel ...
 RECOVERY_TOL_UM = 0.2  # ... below 0.2 µm
+#: SPH damage state is a 0/1 flag per particle (matrix: damaged, fibre: failed) and FEM
+#: frames carry the cohesive SDEG per interface node: a node counts as damaged above one
+#: half, which also reads a continuous D ∈ [0, 1] as "half failed"
+DAMAGE_THRESHOLD = 0.5
+#: the frames' phase of EHM material (docs/results-format.md: 0 matrix, 1 fibre, 2 EHM). EHM
+#: nodes link the bulk but are never the machined surface (the tool must not touch EHM,
+#: DESIGN.md "Scenes"); left out of the column walk, a coarse EHM mesh below the micro zone
+#: (node gaps of several micro seeds) cannot end the walk before it reaches the micro zone
+EHM_PHASE = 2
 
 
 # --- connectivity -----------------------------------------------------------------------
@@ -142,24 +151,25 @@ def _label_by_distance(pos, use, link):
 
 
 @njit(cache=True)
-def _label_by_elements(n_nodes, elements, alive):
+def label_elements_within(n_nodes, elements, alive, use):
+    """Union-find over live elements, linking only nodes inside `use`; -1 outside or orphan."""
     parent = np.arange(n_nodes)
     rank = np.zeros(n_nodes, np.int64)
-    use = np.zeros(n_nodes, np.bool_)
+    seen = np.zeros(n_nodes, np.bool_)
     for e in range(elements.shape[0]):
         if not alive[e]:
             continue
         first = -1
         for a in range(elements.shape[1]):
             v = elements[e, a]
-            if v < 0:
+            if v < 0 or not use[v]:
                 continue
-            use[v] = True
+            seen[v] = True
             if first < 0:
                 first = v
             else:
                 _union(parent, rank, first, v)
-    return _compact(parent, use)
+    return _compact(parent, seen)
 
 
 def link_components(pos_um, link_um: float, mask=None) -> np.ndarray:
@@ -191,7 +201,7 @@ def element_components(n_nodes: int, elements, alive=None) -> np.ndarray:
     if el.size and el.max() >= n_nodes:
         raise ValueError("element node index out of range")
     al = np.ones(el.shape[0], np.bool_) if alive is None else np.asarray(alive, np.bool_)
-    return _label_by_elements(int(n_nodes), el, al)
+    return label_elements_within(int(n_nodes), el, al, np.ones(int(n_nodes), np.bool_))
 
 
 def connected_to(labels, anchor) -> np.ndarray:
@@ -309,11 +319,16 @@ def measure_surface(pos_um, bulk, *, tool_x_um: float, tool_y_um: float, top_um:
 def measure_sph(pos_um, spacing_um: float, anchor, *, tool_x_um: float, tool_y_um: float,
                 top_um: float, clearance_deg: float, expected_bouncing_back_um: float,
                 alive=None, link_factor: float = LINK_FACTOR, bin_factor: float = BIN_FACTOR,
-                window_um: float = MEASURING_WINDOW_UM, x_min_um: float | None = None) -> SurfaceMeasure:
-    """SPH frame: connectivity by distance (link_factor × spacing), offset ½ spacing."""
+                window_um: float = MEASURING_WINDOW_UM, x_min_um: float | None = None,
+                eligible=None) -> SurfaceMeasure:
+    """SPH frame: connectivity by distance (link_factor × spacing), offset ½ spacing.
+    eligible: mask of the nodes that may form the surface (default all; the frame adapters
+    leave out EHM, EHM_PHASE); every node takes part in the connectivity."""
     link = link_factor * spacing_um
     labels = link_components(pos_um, link, alive)
     bulk = connected_to(labels, anchor)
+    if eligible is not None:
+        bulk = bulk & np.asarray(eligible, bool)
     return measure_surface(pos_um, bulk, tool_x_um=tool_x_um, tool_y_um=tool_y_um, top_um=top_um,
                            clearance_deg=clearance_deg, expected_bouncing_back_um=expected_bouncing_back_um,
                            bin_um=bin_factor * spacing_um, offset_um=0.5 * spacing_um, max_gap_um=link,
@@ -322,11 +337,15 @@ def measure_sph(pos_um, spacing_um: float, anchor, *, tool_x_um: float, tool_y_u
 
 def measure_fem(pos_um, elements, alive_elements, anchor, *, element_size_um: float, tool_x_um: float,
                 tool_y_um: float, top_um: float, clearance_deg: float, expected_bouncing_back_um: float,
-                window_um: float = MEASURING_WINDOW_UM, x_min_um: float | None = None) -> SurfaceMeasure:
+                window_um: float = MEASURING_WINDOW_UM, x_min_um: float | None = None,
+                eligible=None) -> SurfaceMeasure:
     """FEM frame: connectivity by shared nodes of live elements, offset 0, bins of one element
-    size, column gap 1.5 element sizes (a node column of an intact mesh has gaps of one)."""
+    size, column gap 1.5 element sizes (a node column of an intact mesh has gaps of one; hence
+    `eligible`, as in `measure_sph`, to leave out a coarser EHM mesh below)."""
     labels = element_components(np.asarray(pos_um).shape[0], elements, alive_elements)
     bulk = connected_to(labels, anchor)
+    if eligible is not None:
+        bulk = bulk & np.asarray(eligible, bool)
     return measure_surface(pos_um, bulk, tool_x_um=tool_x_um, tool_y_um=tool_y_um, top_um=top_um,
                            clearance_deg=clearance_deg, expected_bouncing_back_um=expected_bouncing_back_um,
                            bin_um=element_size_um, offset_um=0.0, max_gap_um=LINK_FACTOR * element_size_um,
@@ -378,23 +397,126 @@ def tool_x_of_frame_um(frame, scene) -> float:
     raise KeyError("frame has neither a tool_x_m nor a tool_displacement_m attribute")
 
 
-def measure_sph_frame(frame, scene, scene_attrs, select=None) -> SurfaceMeasure:
+def frame_anchor(frame, scene_attrs, select=None) -> np.ndarray:
+    """The anchor rule of the frame adapters: the alive nodes (FEM: of live elements) within
+    one spacing / element size of the lowest. Take it from frame 0 and pass it on (`anchor=`):
+    the fixed bottom layer never moves, while in a later frame a loose fragment that fell
+    through the workpiece (there is no workpiece self-contact) can be the lowest node."""
+    pos = np.asarray(frame["position_m"], dtype=np.float64)[:, :2] * 1e6
+    if "elements" in frame and "element_alive" in frame:
+        el = np.asarray(frame["elements"], dtype=np.int64)
+        alive = np.zeros(pos.shape[0], bool)
+        alive[np.unique(el[np.asarray(frame["element_alive"], bool)])] = True
+    else:
+        alive = np.asarray(frame["alive"], bool) if "alive" in frame else np.ones(pos.shape[0], bool)
+    if select is not None:
+        alive = alive & np.asarray(select, bool)
+    return alive & (pos[:, 1] <= pos[alive, 1].min() + float(scene_attrs["resolution_um"]))
+
+
+def measure_sph_frame(frame, scene, scene_attrs, select=None, anchor=None) -> SurfaceMeasure:
     """`measure_sph` on one result frame (read_result(...).frames[i], .scene, .scene_attrs).
 
     Spacing `resolution_um`; the tool's lowest point at tool_x_of_frame_um and the height of
     `tool_start_um` (the tool travels along x); top y = 0; expected bouncing back = the edge
     radius; the window must lie after the transient (x ≥ tool_contact_x_um + depth_um);
-    anchor = the particles within one spacing of the lowest. `select`: a mask of the nodes
-    to analyse (e.g. the SPH particles when FE nodes share the frame).
+    anchor = the particles within one spacing of the lowest (`frame_anchor`), or the mask
+    given (frame 0's: `frame_anchor` says why). `select`: a mask of the nodes to analyse
+    (e.g. the SPH particles when FE nodes share the frame).
     """
+    pos, alive, s, anchor = _sph_frame_arrays(frame, scene_attrs, select, anchor)
+    return measure_sph(pos, s, anchor, tool_x_um=tool_x_of_frame_um(frame, scene),
+                       tool_y_um=float(np.asarray(scene["tool_start_um"])[1]), top_um=0.0,
+                       clearance_deg=float(scene_attrs["clearance_deg"]),
+                       expected_bouncing_back_um=float(scene_attrs["edge_radius_um"]), alive=alive,
+                       x_min_um=float(scene_attrs["tool_contact_x_um"]) + float(scene_attrs["depth_um"]),
+                       eligible=_not_ehm(frame))
+
+
+def _not_ehm(frame):
+    """Nodes that may be the machined surface: not EHM (EHM_PHASE), when the frame has `phase`."""
+    return None if "phase" not in frame else np.asarray(frame["phase"]) != EHM_PHASE
+
+
+def _sph_frame_arrays(frame, scene_attrs, select=None, anchor=None):
     pos = np.asarray(frame["position_m"], dtype=np.float64)[:, :2] * 1e6
     alive = np.asarray(frame["alive"], bool) if "alive" in frame else np.ones(pos.shape[0], bool)
     if select is not None:
         alive = alive & np.asarray(select, bool)
     s = float(scene_attrs["resolution_um"])
-    anchor = alive & (pos[:, 1] <= pos[alive, 1].min() + s)
-    return measure_sph(pos, s, anchor, tool_x_um=tool_x_of_frame_um(frame, scene),
+    anchor = frame_anchor(frame, scene_attrs, select) if anchor is None else alive & np.asarray(anchor, bool)
+    return pos, alive, s, anchor
+
+
+def damage_depth_sph_frame(frame, scene_attrs, select=None, anchor=None) -> float:
+    """`damage_depth_um` of one SPH result frame: particles whose `damage` exceeds
+    DAMAGE_THRESHOLD, in the bulk (linked to the anchor as in `measure_sph_frame`), offset ½
+    spacing, below `cutting_plane_y_um`. NaN when the frame has no damage field."""
+    if "damage" not in frame:
+        return float("nan")
+    pos, alive, s, anchor = _sph_frame_arrays(frame, scene_attrs, select, anchor)
+    bulk = connected_to(link_components(pos, LINK_FACTOR * s, alive), anchor)
+    damaged = np.asarray(frame["damage"], dtype=np.float64) > DAMAGE_THRESHOLD
+    return damage_depth_um(pos, damaged, bulk, float(scene_attrs["cutting_plane_y_um"]), 0.5 * s)
+
+
+def _fem_links(frame, extra_elements, extra_alive):
+    el = np.asarray(frame["elements"], dtype=np.int64)
+    ea = np.asarray(frame["element_alive"], bool)
+    if extra_elements is None or len(extra_elements) == 0:
+        return el, ea, el, ea
+    xe = np.asarray(extra_elements, dtype=np.int64)
+    xa = np.ones(xe.shape[0], bool) if extra_alive is None else np.asarray(extra_alive, bool)
+    k = max(el.shape[1], xe.shape[1])
+    pad = lambda a: np.pad(a, ((0, 0), (0, k - a.shape[1])), constant_values=-1)  # noqa: E731
+    return el, ea, np.vstack([pad(el), pad(xe)]), np.concatenate([ea, xa])
+
+
+def _fem_anchor(frame, scene_attrs, el, ea, anchor):
+    live = np.zeros(np.asarray(frame["position_m"]).shape[0], bool)
+    live[np.unique(el[ea])] = True
+    return frame_anchor(frame, scene_attrs) if anchor is None else live & np.asarray(anchor, bool)
+
+
+def measure_fem_frame(frame, scene, scene_attrs, extra_elements=None, extra_alive=None,
+                      anchor=None) -> SurfaceMeasure:
+    """`measure_fem` on one FEM result frame (`elements`, `element_alive`, `position_m`).
+
+    extra_elements (k, ≤ 4) with extra_alive (k,): further node links of the connectivity —
+    the intact cohesive elements and the tie (slave, master, master) triples, which the
+    frames do not hold; without them the layers of the micro zone (separate meshes joined by
+    cohesive elements and tied to the EHM zone) are not connected to the bottom anchor.
+    Element size `resolution_um`; tool, top, window and anchor as in `measure_sph_frame`
+    (anchor: the nodes of live elements within one element size of the lowest, `frame_anchor`,
+    or the mask given)."""
+    pos = np.asarray(frame["position_m"], dtype=np.float64)[:, :2] * 1e6
+    el, ea, links, alive = _fem_links(frame, extra_elements, extra_alive)
+    h = float(scene_attrs["resolution_um"])
+    anchor = _fem_anchor(frame, scene_attrs, el, ea, anchor)
+    return measure_fem(pos, links, alive, anchor, element_size_um=h, tool_x_um=tool_x_of_frame_um(frame, scene),
                        tool_y_um=float(np.asarray(scene["tool_start_um"])[1]), top_um=0.0,
                        clearance_deg=float(scene_attrs["clearance_deg"]),
-                       expected_bouncing_back_um=float(scene_attrs["edge_radius_um"]), alive=alive,
-                       x_min_um=float(scene_attrs["tool_contact_x_um"]) + float(scene_attrs["depth_um"]))
+                       expected_bouncing_back_um=float(scene_attrs["edge_radius_um"]),
+                       x_min_um=float(scene_attrs["tool_contact_x_um"]) + float(scene_attrs["depth_um"]),
+                       eligible=_not_ehm(frame))
+
+
+def damage_depth_fem_frame(frame, scene_attrs, extra_elements=None, extra_alive=None,
+                           element_alive0=None, anchor=None) -> float:
+    """`damage_depth_um` of one FEM result frame, offset 0: the bulk nodes (connectivity as in
+    `measure_fem_frame`) that belong to a deleted element or whose `damage` (the cohesive SDEG
+    of interface nodes) exceeds DAMAGE_THRESHOLD; in FEM failed material is deleted (matrix at
+    its ultimate point, fibre at its strength) and debonding is the cohesive damage.
+    element_alive0: the elements alive at the start (frame 0); elements absent from the start
+    (removed with the mesh, e.g. `fem.method.clipped_elements`) are not damage."""
+    pos = np.asarray(frame["position_m"], dtype=np.float64)[:, :2] * 1e6
+    el, ea, links, alive = _fem_links(frame, extra_elements, extra_alive)
+    anchor = _fem_anchor(frame, scene_attrs, el, ea, anchor)
+    bulk = connected_to(element_components(pos.shape[0], links, alive), anchor)
+    damaged = np.zeros(pos.shape[0], bool)
+    deleted = ~ea if element_alive0 is None else (~ea & np.asarray(element_alive0, bool))
+    if deleted.any():
+        damaged[np.unique(el[deleted])] = True
+    if "damage" in frame:
+        damaged |= np.asarray(frame["damage"], dtype=np.float64) > DAMAGE_THRESHOLD
+    return damage_depth_um(pos, damaged, bulk, float(scene_attrs["cutting_plane_y_um"]), 0.0)

@@ -101,12 +101,18 @@ def _cumulative(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     return c
 
 
-def _integral_to(x: np.ndarray, y: np.ndarray, c: np.ndarray, a: float) -> float:
-    """∫_{x0}^{a} of the piecewise-linear interpolant, exact for x0 ≤ a ≤ x_end."""
-    k = int(np.searchsorted(x, a, side="right")) - 1
-    k = min(max(k, 0), x.size - 2)
-    fa = float(np.interp(a, x, y))
-    return float(c[k] + 0.5 * (y[k] + fa) * (a - x[k]))
+def _integrals_to(x: np.ndarray, y: np.ndarray, c: np.ndarray, a, last=None) -> np.ndarray:
+    """∫_{x0}^{a_q} of the piecewise-linear interpolant of the samples 0..last_q (default: all),
+    exact for x0 ≤ a_q ≤ x[last_q]; vectorised over a. The arithmetic is that of the samples
+    truncated after last_q (the segment index is clamped to last_q − 1, and the prefix of the
+    cumulative sum is the truncated one), so a test of the history up to a sample gives the
+    same bits whether it runs on the whole history or on the history as it was then."""
+    a = np.asarray(a, dtype=np.float64)
+    last = np.full(a.shape, x.size - 1) if last is None else np.asarray(last)
+    k = np.searchsorted(x, a, side="right") - 1
+    k = np.minimum(np.maximum(k, 0), last - 1)
+    fa = np.interp(a, x, y)
+    return c[k] + 0.5 * (y[k] + fa) * (a - x[k])
 
 
 def block_means(x_um, f, edges_um) -> np.ndarray:
@@ -116,7 +122,7 @@ def block_means(x_um, f, edges_um) -> np.ndarray:
     if e[0] < x[0] - 1e-9 or e[-1] > x[-1] + 1e-9:
         raise ValueError(f"block edges [{e[0]:g}, {e[-1]:g}] µm outside the samples [{x[0]:g}, {x[-1]:g}] µm")
     c = _cumulative(x, y)
-    integ = np.array([_integral_to(x, y, c, float(a)) for a in e])
+    integ = _integrals_to(x, y, c, e)
     return np.diff(integ) / np.diff(e)
 
 
@@ -158,25 +164,53 @@ def steady_stats(x_um, f, period_um: float, transient_um: float) -> SteadyStats:
     return SteadyStats(mean, std, sem, n, tuple(float(b) for b in bm), start, end, float(period_um))
 
 
+def steadiness_at(x_um, fc, period_um: float, transient_um: float = 0.0, indices=None,
+                  tol: float = STEADY_REL_TOL) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """`steadiness` of the history as it was at each sample of `indices` (default: every
+    sample): the test on samples 0..i, vectorised. Returns (steady (m,) bool, last_mean,
+    previous_mean, rel_diff), NaN means where the two blocks do not both fit after the
+    transient. One pass over the history, so the run's automatic stop can test every new
+    sample (cfrpcut.analysis.monitor) at the cost of one test."""
+    x, y = _check(x_um, fc)
+    idx = np.arange(x.size) if indices is None else np.asarray(indices, dtype=np.int64)
+    m = idx.size
+    steady = np.zeros(m, bool)
+    last_m, prev_m, rel = (np.full(m, np.nan) for _ in range(3))
+    if m == 0:
+        return steady, last_m, prev_m, rel
+    end = x[idx]
+    start = end - 2.0 * period_um
+    fits = (idx >= 1) & ~(start < np.maximum(float(transient_um), float(x[0]))
+                          - 1e-9 * np.maximum(1.0, np.abs(end)))
+    q = np.nonzero(fits)[0]
+    if q.size == 0:
+        return steady, last_m, prev_m, rel
+    e0, e2 = start[q], end[q]
+    e1 = e2 - period_um
+    c = _cumulative(x, y)
+    i0, i1, i2 = (_integrals_to(x, y, c, e, idx[q]) for e in (e0, e1, e2))
+    prev_m[q] = (i1 - i0) / (e1 - e0)
+    last_m[q] = (i2 - i1) / (e2 - e1)
+    scale = 0.5 * (np.abs(last_m[q]) + np.abs(prev_m[q]))
+    ok = scale != 0.0  # two zero means are not steady (nothing was cut)
+    r = np.full(q.size, np.nan)
+    r[ok] = np.abs(last_m[q][ok] - prev_m[q][ok]) / scale[ok]
+    rel[q] = r
+    steady[q] = ok & (r <= tol)
+    return steady, last_m, prev_m, rel
+
+
 def steadiness(x_um, fc, period_um: float, transient_um: float = 0.0, tol: float = STEADY_REL_TOL) -> SteadyCheck:
     """DESIGN.md "Steady": the means of Fc over the last two p-blocks agree within `tol` (10 %).
 
     The two blocks end at the last sample and must both lie after the transient; otherwise the
     run is not (yet) steady. Agreement is relative to the mean magnitude of the two blocks:
     |m_last − m_prev| ≤ tol · ½(|m_last| + |m_prev|); two zero means are not steady (no cut).
+    (`steadiness_at` for the last sample: one implementation.)
     """
-    x, y = _check(x_um, fc)
-    end = float(x[-1])
-    start = end - 2.0 * period_um
-    nan = float("nan")
-    if start < max(float(transient_um), float(x[0])) - 1e-9 * max(1.0, abs(end)):
-        return SteadyCheck(False, nan, nan, nan, tol)
-    m_prev, m_last = block_means(x, y, np.array([start, end - period_um, end]))
-    scale = 0.5 * (abs(m_last) + abs(m_prev))
-    if scale == 0.0:
-        return SteadyCheck(False, float(m_last), float(m_prev), nan, tol)
-    rel = abs(m_last - m_prev) / scale
-    return SteadyCheck(bool(rel <= tol), float(m_last), float(m_prev), float(rel), tol)
+    x = np.asarray(x_um, dtype=np.float64)
+    s, last_m, prev_m, rel = steadiness_at(x, fc, period_um, transient_um, [x.size - 1], tol)
+    return SteadyCheck(bool(s[0]), float(last_m[0]), float(prev_m[0]), float(rel[0]), tol)
 
 
 def force_summary(history, period_um: float, transient_um: float) -> dict:
@@ -186,7 +220,8 @@ def force_summary(history, period_um: float, transient_um: float) -> dict:
     `Fc_N_per_mm`, `Ft_N_per_mm`, `Fc_N`, `Ft_N`; returns {Fc_mean_N_per_mm, Fc_std_N_per_mm,
     Fc_sem_N_per_mm, ..., steady_window_um: [start, end], steady_n_blocks, steady_forces,
     steady_rel_diff} — `steady_forces` is the Fc test of DESIGN.md (the recovery test is
-    `surface.recovery_converged`; a run is steady when both hold).
+    `surface.recovery_converged`; a run is steady when both hold:
+    `monitor.run_measures`).
     """
     x_um = np.asarray(history["tool_displacement_m"], dtype=np.float64) * 1e6
     out: dict = {}

@@ -1,0 +1,205 @@
+"""During a run: measure the frames as they are written, decide DESIGN.md "Steady", stop.
+
+Used by the shared driver (`cfrpcut.engine.recording.drive_to_writer`) for both methods;
+docs/analysis.md "During the run".
+
+- `SurfaceMonitor` measures every frame the run writes (bouncing back, actual depth of cut,
+  damage depth; `surface.measure_*_frame`) and keeps only those numbers, so nothing of a
+  frame stays in memory.
+- `SteadyRule` (p(θ), the transient, whether the recovery is needed) and
+  `first_steady_sample`: DESIGN.md "Steady" tested at every history sample — the Fc means
+  over the last two p-blocks ending at that sample agree within 10 % and, where the surface is
+  measured (the run writes frames), the recovery has converged over the frames written
+  before it. History samples fall on step numbers (`output.history_interval_steps`), so the
+  first steady sample, and the step at which `cut.stop_when_steady` ends the run, do not
+  depend on how the steps were blocked.
+- `run_measures`: the `/summary` fields of both (one code path for SPH and FEM).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from cfrpcut.analysis import steady as st
+from cfrpcut.analysis import surface as sf
+
+
+SPH_DAMAGE_KIND = "damaged bulk particles"  # surface.damage_depth_sph_frame
+FEM_DAMAGE_KIND = "deleted elements and debonded interfaces"  # surface.damage_depth_fem_frame
+
+
+@dataclass(frozen=True)
+class FrameRecord:
+    """One frame's numbers (µm): the tool's lowest point x, the surface measurement and the
+    damage depth (NaN when not measured)."""
+
+    step: int
+    tool_x_um: float
+    surface: sf.SurfaceMeasure | None
+    damage_depth_um: float
+
+
+@dataclass
+class SurfaceMonitor:
+    """Measures each frame written (`observe`). measure(frame) -> (SurfaceMeasure, damage
+    depth µm); errors of a measurement (e.g. a NaN frame) are kept as a note, not raised."""
+
+    measure: object
+    scene: dict
+    damage_kind: str = ""
+    records: list = field(default_factory=list)
+    note: str | None = None
+
+    def observe(self, frame) -> None:
+        try:
+            tool_x = sf.tool_x_of_frame_um(frame, self.scene)
+            m, dd = self.measure(frame)
+        except (KeyError, ValueError, IndexError) as e:  # a NaN frame, a frame without a field
+            tool_x, m, dd = float("nan"), None, float("nan")
+            self.note = f"surface not measured on a frame: {type(e).__name__}: {' '.join(str(e).split())}"
+        self.records.append(FrameRecord(int(frame.get("step", -1)), tool_x, m, float(dd)))
+
+    def valid(self) -> list:
+        return [r for r in self.records if r.surface is not None and r.surface.valid]
+
+    def recovery_converged(self) -> bool:
+        """DESIGN.md: the window's mean y_surface changed by < 0.2 µm over the last 10 µm of
+        travel, over the frames observed so far (`surface.recovery_converged`)."""
+        t = [r.tool_x_um for r in self.records]
+        y = [r.surface.mean_surface_um if (r.surface is not None and r.surface.valid) else float("nan")
+             for r in self.records]
+        return sf.recovery_converged(t, y)
+
+
+def sph_monitor(scene_obj) -> SurfaceMonitor:
+    """Monitor of an SPH run on the scene object (`scene.zones.Scene`)."""
+    return sph_monitor_for({"tool_start_um": np.asarray(scene_obj.tool_start_um, dtype=np.float64)},
+                           scene_obj.summary())
+
+
+def sph_monitor_for(sc: dict, attrs: dict) -> SurfaceMonitor:
+    """Monitor of SPH frames given the scene's `tool_start_um` (sc) and its attributes."""
+    anchor = []  # the first frame's (frame 0): the fixed bottom layer (surface.frame_anchor)
+
+    def measure(fr):
+        if not anchor:
+            anchor.append(sf.frame_anchor(fr, attrs))
+        return (sf.measure_sph_frame(fr, sc, attrs, anchor=anchor[0]),
+                sf.damage_depth_sph_frame(fr, attrs, anchor=anchor[0]))
+
+    return SurfaceMonitor(measure, sc, SPH_DAMAGE_KIND)
+
+
+def fem_monitor(scene_obj, links) -> SurfaceMonitor:
+    """Monitor of an FEM run; links() -> (extra elements (k, ≤ 4), alive (k,)) at the time of
+    the frame: the intact cohesive elements and the tie triples (`surface.measure_fem_frame`)."""
+    sc, attrs = {"tool_start_um": np.asarray(scene_obj.tool_start_um, dtype=np.float64)}, scene_obj.summary()
+
+    first = []  # frame 0's elements present at the start and anchor (surface.frame_anchor)
+
+    def measure(fr):
+        xe, xa = links()
+        if not first:
+            first.append((np.asarray(fr["element_alive"], bool).copy(), sf.frame_anchor(fr, attrs)))
+        alive0, anchor = first[0]
+        return (sf.measure_fem_frame(fr, sc, attrs, xe, xa, anchor=anchor),
+                sf.damage_depth_fem_frame(fr, attrs, xe, xa, alive0, anchor=anchor))
+
+    return SurfaceMonitor(measure, sc, FEM_DAMAGE_KIND)
+
+
+@dataclass(frozen=True)
+class SteadyRule:
+    """DESIGN.md "Steady" for one run (µm of tool travel from its start)."""
+
+    period_um: float
+    transient_um: float
+    need_recovery: bool = True
+
+
+def steady_rule(case, scene_obj, need_recovery: bool = True) -> SteadyRule:
+    """p(θ) and the transient (first contact + depth of cut) of a case and its scene, as the
+    solvers' steady statistics use them (`steady.default_transient_um`)."""
+    from cfrpcut.scene import rules
+
+    period = rules.period_along_cut_um(float(case.workpiece.fibre_orientation_deg), case.period_normal_um)
+    contact = float(scene_obj.tool_contact_x_um - scene_obj.tool_start_um[0])
+    return SteadyRule(float(period), st.default_transient_um(case.cut.depth_um, contact), bool(need_recovery))
+
+
+def first_steady_sample(x_um, fc, rule: SteadyRule, start: int, recovery_ok: bool | None) -> int | None:
+    """Index of the first sample ≥ start at which the run is steady, or None.
+
+    x_um, fc: the history so far (tool travel µm, Fc); recovery_ok: the recovery over the
+    frames written before these samples (None when the surface is not measured)."""
+    x = np.asarray(x_um, dtype=np.float64)
+    if x.size < 2 or start >= x.size:
+        return None
+    if rule.need_recovery and recovery_ok is not True:
+        return None
+    # samples that cannot hold two blocks after the transient are skipped cheaply
+    lo = max(int(start), int(np.searchsorted(x, rule.transient_um + 2.0 * rule.period_um * (1 - 1e-9))) - 1, 1)
+    if lo >= x.size:
+        return None
+    ok = st.steadiness_at(x, fc, rule.period_um, rule.transient_um, np.arange(lo, x.size))[0]
+    hit = np.nonzero(ok)[0]
+    return int(lo + hit[0]) if hit.size else None
+
+
+def run_measures(monitor: SurfaceMonitor | None, history: dict, rule: SteadyRule | None,
+                 stopped: dict | None = None, stop_when_steady: bool = False) -> dict:
+    """The `/summary` fields of the surface, the damage depth, the steady flags and the stop
+    (docs/results-format.md "/summary"). history: the /history columns (tool_displacement_m,
+    Fc_N_per_mm); stopped: drive_to_writer's `stopped` ({step, travel_um}) or None."""
+    out: dict = {"stop_when_steady": bool(stop_when_steady), "stopped_when_steady": stopped is not None}
+    if stopped is not None:
+        out["stop_step"] = int(stopped["step"])
+        out["stop_travel_um"] = float(stopped["travel_um"])
+    nan = float("nan")
+    recovery = None
+    if monitor is not None and monitor.records:
+        valid = monitor.valid()
+        last = valid[-1].surface if valid else None
+        out["surface_measured"] = last is not None
+        out["surface_frames_measured"] = len(valid)
+        out["bouncing_back_um"] = last.bouncing_back_um if last else nan
+        out["actual_depth_of_cut_um"] = last.actual_depth_of_cut_um if last else nan
+        out["surface_window_um"] = list(last.window_um) if last else [nan, nan]
+        out["surface_at_travel_um"] = (valid[-1].tool_x_um - float(monitor.scene["tool_start_um"][0])
+                                       if last else nan)
+        recovery = monitor.recovery_converged()
+        out["recovery_converged"] = bool(recovery)
+        dd = monitor.records[-1].damage_depth_um
+        out["damage_depth_um"] = dd
+        out["damage_depth_kind"] = monitor.damage_kind
+        if monitor.note:
+            out["surface_note"] = monitor.note
+    else:
+        out["surface_measured"] = False
+        out["surface_note"] = "no frames: surface, recovery and damage depth not measured"
+    if rule is not None:
+        x_um = np.asarray(history["tool_displacement_m"], dtype=np.float64) * 1e6
+        fc = np.asarray(history["Fc_N_per_mm"], dtype=np.float64)
+        try:
+            forces = st.steadiness(x_um, fc, rule.period_um, rule.transient_um).steady
+        except ValueError:  # fewer than two samples
+            forces = False
+        out["steady_forces"] = bool(forces)
+        need = rule.need_recovery and monitor is not None and bool(monitor.records)
+        out["steady"] = bool(forces and (recovery is True if need else True))
+    return out
+
+
+__all__ = ["FrameRecord", "SurfaceMonitor", "sph_monitor", "sph_monitor_for", "fem_monitor", "SteadyRule", "steady_rule",
+           "first_steady_sample", "run_measures"]
+
+
+def for_run(case, scene_obj, make_monitor):
+    """(monitor, rule, stop) of a cutting run for `drive_to_writer`: a surface monitor
+    (make_monitor()) when the run writes frames, the case's SteadyRule (recovery needed where
+    the surface is measured), and the rule again as `stop` when `cut.stop_when_steady`."""
+    monitor = make_monitor() if int(case.output.n_frames) >= 1 else None
+    rule = steady_rule(case, scene_obj, need_recovery=monitor is not None)
+    return monitor, rule, (rule if case.cut.stop_when_steady else None)
