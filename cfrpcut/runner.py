@@ -224,6 +224,11 @@ def run_case(case: Case, out_dir: str | Path, *, resume: bool = False, progress=
     except C.CheckpointError as e:
         raise RunError(str(e)) from None
     kind = solver_for(case)
+    if kind == "fem":
+        import importlib.util
+        if importlib.util.find_spec("gmsh") is None:  # before any work, not a traceback later
+            raise RunError("method.kind = fem: the FEM mesher needs gmsh, an optional "
+                           "dependency: pip install 'cfrpcut[fem]'")
     if kind != "none":  # the result and its checkpoint (removed at the end)
         check_free_space(d, estimate_result_bytes(case, scene) + estimate_checkpoint_bytes(case, scene),
                          "the result and its checkpoint need")

@@ -183,3 +183,20 @@ def test_size_estimate_scales_with_frames():
     s = build_scene(a)
     n = s.micro_zone.width * s.micro_zone.height / 2.0 ** 2
     assert 100 * n * 9 * 4 <= eb - ea <= 100 * (n + s.workpiece.width * s.workpiece.height / 100.0) * 9 * 4 + 1
+
+
+@pytest.mark.solver
+def test_fem_without_gmsh_is_one_line_and_writes_nothing(tmp_path, monkeypatch):
+    """`method: fem` needs the optional gmsh (the `fem` extra): without it the run stops before
+    any work with one line naming the extra, exit 2, and no file (simulated by hiding gmsh
+    from importlib's finder)."""
+    import importlib.util
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec",
+                        lambda name, *a, **k: None if name == "gmsh" else real(name, *a, **k))
+    r = runner.invoke(app, ["run", str(ROOT / "configs" / "fem-2d-90deg.yaml"), "--out", str(tmp_path)])
+    assert r.exit_code == 2
+    err = [ln for ln in r.output.splitlines() if ln.startswith("error:")]
+    assert len(err) == 1 and "cfrpcut[fem]" in err[0] and "Traceback" not in r.output
+    assert list(tmp_path.iterdir()) == []
