@@ -417,7 +417,7 @@ def summarise(case, model: FemModel, hist: dict, timing: dict) -> dict:
         out.update(fc.as_dict("Fc_", "_N_per_mm"))
         out.update(ft.as_dict("Ft_", "_N_per_mm"))
         out["steady_period_um"] = period
-        out["steady"] = bool(rs.steadiness(x_um, hist["Fc_N_per_mm"], period, transient).steady)
+        # `steady` (forces and recovery): analysis.monitor.run_measures
         w0 = int(np.searchsorted(x_um, fc.window_start_um)) if fc.n_blocks > 0 else 0
         after = x_um >= transient
         if np.count_nonzero(after) >= 2:

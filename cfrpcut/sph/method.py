@@ -321,8 +321,7 @@ def summarise(case, model: SphModel, hist: dict, timing: dict) -> dict:
         out.update(fc.as_dict("Fc_", "_N_per_mm"))
         out.update({k: v for k, v in ft.as_dict("Ft_", "_N_per_mm").items()})
         out["steady_period_um"] = period
-        chk = rs.steadiness(x_um, hist["Fc_N_per_mm"], period, transient)
-        out["steady"] = bool(chk.steady)
+        # `steady` (forces and recovery): analysis.monitor.run_measures
         # the quasi-static flags are taken over the steady window, or, when the cut holds none
         # (the quickstart), over the cut after the transient: from t = 0 KE/IE starts at
         # first contact, where IE → 0 and the ratio means nothing (docs/sph.md)
