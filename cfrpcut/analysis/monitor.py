@@ -129,6 +129,55 @@ def steady_rule(case, scene_obj, need_recovery: bool = True) -> SteadyRule:
     return SteadyRule(float(period), st.default_transient_um(case.cut.depth_um, contact), bool(need_recovery))
 
 
+def force_and_energy_summary(case, scene_obj, hist: dict) -> dict:
+    """The `/summary` entries both solvers derive from `/history` (docs/results-format.md):
+    steady-window statistics of Fc and Ft, the travel-weighted means after the transient, the
+    quasi-static flags and the energy residual. The quasi-static flags are taken over the steady
+    window or, when the cut holds none (the quickstart), over the cut after the transient: from
+    t = 0 KE/IE starts at first contact, where IE → 0 and the ratio means nothing (docs/sph.md).
+    `steady` itself (forces and recovery) is `run_measures`'."""
+    from cfrpcut.analysis import quasistatic as qs
+
+    out: dict = {}
+    x_um = hist["tool_displacement_m"] * 1e6
+    w0 = 0
+    try:
+        rule = steady_rule(case, scene_obj)
+        period, transient = rule.period_um, rule.transient_um
+        fc = st.steady_stats(x_um, hist["Fc_N_per_mm"], period, transient)
+        ft = st.steady_stats(x_um, hist["Ft_N_per_mm"], period, transient)
+        out.update(fc.as_dict("Fc_", "_N_per_mm"))
+        out.update(ft.as_dict("Ft_", "_N_per_mm"))
+        out["steady_period_um"] = period
+        w0 = min(int(np.searchsorted(x_um, fc.window_start_um if fc.n_blocks > 0 else transient)),
+                 max(x_um.size - 1, 0))
+        out["quasi_static_from_um"] = float(x_um[w0]) if x_um.size else 0.0
+        # not the steady window: the travel-weighted mean over the whole cut after the
+        # transient, so a cut too short for one p-block (the quickstart) still reports a force
+        after = x_um >= transient
+        if np.count_nonzero(after) >= 2:
+            xa = x_um[after]
+            for name in ("Fc", "Ft"):
+                ya = hist[f"{name}_N_per_mm"][after]
+                out[f"{name}_mean_after_transient_N_per_mm"] = float(
+                    np.trapezoid(ya, xa) / (xa[-1] - xa[0])) if xa[-1] > xa[0] else float("nan")
+            out["after_transient_from_um"] = float(transient)
+    except Exception as e:  # noqa: BLE001 - report why, keep the run's result
+        out["steady_note"] = f"steady statistics unavailable: {type(e).__name__}: {e}"
+        w0 = 0
+    try:
+        out.update(qs.quasi_static(hist, w0).as_dict())
+    except Exception as e:  # noqa: BLE001
+        out["quasi_static_note"] = f"quasi-static flags unavailable: {type(e).__name__}: {e}"
+    w_ext = hist["external_tool_J_per_m"] + hist["external_bc_J_per_m"]
+    res = hist["residual_J_per_m"]
+    out["external_work_J_per_m"] = float(w_ext[-1] - w_ext[0])
+    out["residual_J_per_m"] = float(res[-1])
+    out["energy_residual_ratio"] = (float(abs(res[-1]) / abs(w_ext[-1] - w_ext[0]))
+                                    if w_ext[-1] != w_ext[0] else float("nan"))
+    return out
+
+
 def first_steady_sample(x_um, fc, rule: SteadyRule, start: int, recovery_ok: bool | None) -> int | None:
     """Index of the first sample ≥ start at which the run is steady, or None.
 

@@ -375,7 +375,6 @@ def frame_of(model: FemModel) -> dict:
 
 def summarise(case, model: FemModel, hist: dict, timing: dict) -> dict:
     """/summary: steady statistics, quasi-static flags, energy residual, size, timing."""
-    from cfrpcut.scene import rules
     st = model.state
     d = st.method
     scene = model.scene
@@ -404,42 +403,8 @@ def summarise(case, model: FemModel, hist: dict, timing: dict) -> dict:
            **timing}
     ie = last.get("internal_J_per_m", 0.0)
     out["hourglass_over_internal"] = (last.get("hourglass_J_per_m", 0.0) / ie) if ie else float("nan")
-    x_um = hist["tool_displacement_m"] * 1e6
-    contact_travel = scene.tool_contact_x_um - scene.tool_start_um[0]
-    w0 = 0
-    try:
-        from cfrpcut.analysis import steady as rs
-        period = rules.period_along_cut_um(float(case.workpiece.fibre_orientation_deg),
-                                           case.period_normal_um)
-        transient = rs.default_transient_um(case.cut.depth_um, contact_travel)
-        fc = rs.steady_stats(x_um, hist["Fc_N_per_mm"], period, transient)
-        ft = rs.steady_stats(x_um, hist["Ft_N_per_mm"], period, transient)
-        out.update(fc.as_dict("Fc_", "_N_per_mm"))
-        out.update(ft.as_dict("Ft_", "_N_per_mm"))
-        out["steady_period_um"] = period
-        # `steady` (forces and recovery): analysis.monitor.run_measures
-        w0 = int(np.searchsorted(x_um, fc.window_start_um)) if fc.n_blocks > 0 else 0
-        after = x_um >= transient
-        if np.count_nonzero(after) >= 2:
-            xa = x_um[after]
-            for name in ("Fc", "Ft"):
-                ya = hist[f"{name}_N_per_mm"][after]
-                out[f"{name}_mean_after_transient_N_per_mm"] = float(
-                    np.trapezoid(ya, xa) / (xa[-1] - xa[0])) if xa[-1] > xa[0] else float("nan")
-            out["after_transient_from_um"] = float(transient)
-    except Exception as e:  # noqa: BLE001 - report why, keep the run's result
-        out["steady_note"] = f"steady statistics unavailable: {type(e).__name__}: {e}"
-    try:
-        from cfrpcut.analysis import quasistatic as rq
-        out.update(rq.quasi_static(hist, w0).as_dict())
-    except Exception as e:  # noqa: BLE001
-        out["quasi_static_note"] = f"quasi-static flags unavailable: {type(e).__name__}: {e}"
-    w_ext = hist["external_tool_J_per_m"] + hist["external_bc_J_per_m"]
-    res = hist["residual_J_per_m"]
-    out["external_work_J_per_m"] = float(w_ext[-1] - w_ext[0])
-    out["residual_J_per_m"] = float(res[-1])
-    out["energy_residual_ratio"] = (float(abs(res[-1]) / abs(w_ext[-1] - w_ext[0]))
-                                    if w_ext[-1] != w_ext[0] else float("nan"))
+    from cfrpcut.analysis.monitor import force_and_energy_summary
+    out.update(force_and_energy_summary(case, scene, hist))
     out["not_measured"] = "no workpiece self-contact"
     return out
 

@@ -294,7 +294,6 @@ def frame_of(state: EngineState) -> dict:
 
 def summarise(case, model: SphModel, hist: dict, timing: dict) -> dict:
     """/summary: steady statistics, quasi-static flags, energy residual, size, timing."""
-    from cfrpcut.scene import rules
     st = model.state
     scene = model.scene
     out = {"solver": "sph", "complete_physics": True, "method": "sph",
@@ -309,50 +308,8 @@ def summarise(case, model: SphModel, hist: dict, timing: dict) -> dict:
            "spacing_um": case.method.spacing_um, "h_um": model.params.h * 1e6,
            "max_penetration_m": float(np.max(hist["max_penetration_m"])) if hist["time_s"].size else 0.0,
            **timing}
-    x_um = hist["tool_displacement_m"] * 1e6
-    contact_travel = scene.tool_contact_x_um - scene.tool_start_um[0]
-    try:
-        from cfrpcut.analysis import steady as rs
-        period = rules.period_along_cut_um(float(case.workpiece.fibre_orientation_deg),
-                                           case.period_normal_um)
-        transient = rs.default_transient_um(case.cut.depth_um, contact_travel)
-        fc = rs.steady_stats(x_um, hist["Fc_N_per_mm"], period, transient)
-        ft = rs.steady_stats(x_um, hist["Ft_N_per_mm"], period, transient)
-        out.update(fc.as_dict("Fc_", "_N_per_mm"))
-        out.update({k: v for k, v in ft.as_dict("Ft_", "_N_per_mm").items()})
-        out["steady_period_um"] = period
-        # `steady` (forces and recovery): analysis.monitor.run_measures
-        # the quasi-static flags are taken over the steady window, or, when the cut holds none
-        # (the quickstart), over the cut after the transient: from t = 0 KE/IE starts at
-        # first contact, where IE → 0 and the ratio means nothing (docs/sph.md)
-        w0 = min(int(np.searchsorted(x_um, fc.window_start_um if fc.n_blocks > 0 else transient)),
-                 max(x_um.size - 1, 0))
-        out["quasi_static_from_um"] = float(x_um[w0]) if x_um.size else 0.0
-        # not the steady window: the travel-weighted mean over the whole cut after the
-        # transient, so a cut too short for one p-block (the quickstart) still reports a force
-        after = x_um >= transient
-        if np.count_nonzero(after) >= 2:
-            xa = x_um[after]
-            for name in ("Fc", "Ft"):
-                ya = hist[f"{name}_N_per_mm"][after]
-                out[f"{name}_mean_after_transient_N_per_mm"] = float(
-                    np.trapezoid(ya, xa) / (xa[-1] - xa[0])) if xa[-1] > xa[0] else float("nan")
-            out["after_transient_from_um"] = float(transient)
-    except Exception as e:  # noqa: BLE001 - report why, keep the run's result
-        out["steady_note"] = f"steady statistics unavailable: {type(e).__name__}: {e}"
-        w0 = 0
-    try:
-        from cfrpcut.analysis import quasistatic as rq
-        q = rq.quasi_static(hist, w0)
-        out.update(q.as_dict())
-    except Exception as e:  # noqa: BLE001
-        out["quasi_static_note"] = f"quasi-static flags unavailable: {type(e).__name__}: {e}"
-    w_ext = hist["external_tool_J_per_m"] + hist["external_bc_J_per_m"]
-    res = hist["residual_J_per_m"]
-    out["external_work_J_per_m"] = float(w_ext[-1] - w_ext[0])
-    out["residual_J_per_m"] = float(res[-1])
-    out["energy_residual_ratio"] = (float(abs(res[-1]) / abs(w_ext[-1] - w_ext[0]))
-                                    if w_ext[-1] != w_ext[0] else float("nan"))
+    from cfrpcut.analysis.monitor import force_and_energy_summary
+    out.update(force_and_energy_summary(case, scene, hist))
     return out
 
 
