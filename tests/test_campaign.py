@@ -61,8 +61,8 @@ def failing_at_90(case, out_dir):
 
 
 def slow_at_90(case, out_dir):
-    """The real runner; θ = 90° first sleeps, so the campaign can be killed while it runs."""
-    if case.workpiece.fibre_orientation_deg == 90.0:
+    """The real runner; θ ≥ 90° first sleeps, so the campaign can be killed while it runs."""
+    if case.workpiece.fibre_orientation_deg >= 90.0:
         time.sleep(120)
     return run_case(case, out_dir)
 
@@ -439,15 +439,17 @@ sweep:
 
 
 def test_ctrl_c_stops_the_campaign_and_the_rerun_completes_it(tmp_path):
-    """SIGINT to the campaign's process group (what Ctrl-C sends): exit 130, a resume hint,
-    no case of the interrupted ones marked done; the rerun completes only those."""
+    """SIGINT to the campaign's process group (what Ctrl-C sends) while both workers run a
+    case and a third waits: exit 130, a resume hint, the two running cases recorded as
+    interrupted, the waiting one never started (a worker's pool loop would otherwise pick it
+    up after the interrupt), no worker left behind; the rerun completes only the missing."""
     f = tmp_path / "c.yaml"
     f.write_text(f"""version: 1
 name: ctrlc
 base: {QUICKSTART}
 sweep:
   grid:
-    workpiece.fibre_orientation_deg: [0, 90]
+    workpiece.fibre_orientation_deg: [0, 90, 120, 150]
 """, encoding="utf-8")
     out = tmp_path / "out"
     code = ("import sys, typer; sys.path.insert(0, %r); "
@@ -461,10 +463,11 @@ sweep:
     camp = load_campaign(f)
     try:
         deadline = time.time() + 120
-        while not (read_status(out / camp.cases[0].dir_name).get("state") == "done"
-                   and read_status(out / camp.cases[1].dir_name).get("state") == "running"):
+        states = lambda: [read_status(out / c.dir_name).get("state") for c in camp.cases]  # noqa: E731
+        while states()[:3] != ["done", "running", "running"]:
             assert time.time() < deadline and proc.poll() is None
             time.sleep(0.2)
+        pids = [read_status(out / c.dir_name)["pid"] for c in camp.cases[1:3]]
         os.killpg(proc.pid, signal.SIGINT)
         output, _ = proc.communicate(timeout=60)
     finally:
@@ -473,9 +476,14 @@ sweep:
             proc.wait()
     assert proc.returncode == 130, output
     assert "interrupted" in output and "rerun" in output and "Traceback" not in output
-    assert read_status(out / camp.cases[1].dir_name)["state"] in ("running", "failed")
+    after = [read_status(out / c.dir_name) for c in camp.cases]
+    assert [s["state"] for s in after] == ["done", "failed", "failed", "pending"], after
+    assert all("interrupted" in s["error"] for s in after[1:3]), after
+    for pid in pids:                       # the workers are gone (reaped by the driver)
+        with pytest.raises(ProcessLookupError):
+            os.kill(pid, 0)
     res = run_campaign(camp, out, executor=LocalExecutor(1, 1), live=False, echo=lambda s: None)
-    assert (res.skipped, res.done) == (1, 1)
+    assert (res.skipped, res.done) == (1, 3)
 
 
 def test_runner_progress_is_recorded_in_the_status(tmp_path):

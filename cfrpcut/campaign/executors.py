@@ -69,6 +69,7 @@ def _set_threads(threads: int) -> None:
 
 
 _RUNNING = False  # a local worker is inside execute_case
+_LOCAL_WORKER = False  # this process is a worker of LocalExecutor's pool
 
 
 def _on_sigint(signum, frame) -> None:
@@ -82,6 +83,8 @@ def _on_sigint(signum, frame) -> None:
 def _init_local_worker(threads: int) -> None:
     import signal
 
+    global _LOCAL_WORKER
+    _LOCAL_WORKER = True
     os.environ["NUMBA_NUM_THREADS"] = str(threads)
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     signal.signal(signal.SIGINT, _on_sigint)
@@ -176,6 +179,12 @@ def _execute(task: Task) -> dict[str, Any]:
         except BaseException as e:  # KeyboardInterrupt, SystemExit: recorded, then re-raised
             write_status(d, state="failed", error=f"interrupted ({type(e).__name__})",
                          finished=now_iso(), run_time_s=time.time() - t0, **common)
+            if _LOCAL_WORKER:
+                # leave the pool: its worker loop catches BaseException and would start the
+                # next queued case (which the next signal interrupts in turn, one per signal)
+                log.write(f"== {now_iso()} interrupted: worker {os.getpid()} leaves\n")
+                log.close()
+                os._exit(130)
             raise
     return status
 
@@ -224,11 +233,13 @@ class LocalExecutor:
                     del todo[t["digest"]]
                     on_done(t, s)
             except BaseException:
-                # Ctrl-C / SIGTERM of the driver: stop the workers now (a case they were
-                # running is 'failed: interrupted' or stays 'running': not done either way)
-                for p in list(getattr(pool, "_processes", {}).values()):
-                    p.terminate()
-                pool.shutdown(wait=False, cancel_futures=True)
+                # Ctrl-C / SIGTERM of the driver: stop the workers now. A running case
+                # checkpoints at the end of its block (≤ 2 s) and its worker exits; one that
+                # does not within the grace period is killed.
+                _stop_workers(pool)
+                for t in todo.values():
+                    if read_status(t["dir"]).get("state") == "running":
+                        _lost(t, "interrupted (the campaign was stopped while this case ran)")
                 raise
             pool.shutdown(wait=True)
             if broken:
@@ -243,6 +254,21 @@ class LocalExecutor:
                     for t in todo.values():
                         on_done(t, _lost(t, "the worker processes could not start"))
                     todo.clear()
+
+
+def _stop_workers(pool, grace_s: float = 15.0) -> None:
+    """Terminate the pool's processes (SIGTERM: a running case checkpoints and its worker
+    exits), wait up to `grace_s` for them, kill what is left, and drop the pool."""
+    procs = list((getattr(pool, "_processes", None) or {}).values())
+    for p in procs:
+        p.terminate()
+    end = time.time() + grace_s
+    for p in procs:
+        p.join(max(0.0, end - time.time()))
+        if p.is_alive():
+            p.kill()
+            p.join(1.0)
+    pool.shutdown(wait=False, cancel_futures=True)
 
 
 # -------------------------------------------------------------------------------- Dask

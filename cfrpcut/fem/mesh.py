@@ -323,7 +323,7 @@ def unstructured_mesh(theta_deg, length_um, depth_um, seed_um, offset_um, fibre_
         if xs_all.max() <= x_l or xs_all.min() >= x_r:
             continue
         kept.append((v, pts, tris))
-    gmsh.initialize(["-noenv"], readConfigFiles=False)
+    gmsh.initialize(["-noenv"], readConfigFiles=False, interruptible=False)
     try:
         gmsh.option.setNumber("General.Terminal", 0)
         gmsh.option.setNumber("General.NumThreads", 1)
@@ -457,7 +457,7 @@ def ehm_zone_mesh(x_left_um, x_right_um, y_top_um, depth_um, top_size_um=2.0, ma
         n_top = max(1, int(round((x_right_um - x_left_um) / top_size_um)))
         top_nodes_x_um = np.linspace(x_left_um, x_right_um, n_top + 1)
     xt = np.asarray(top_nodes_x_um, dtype=float)
-    gmsh.initialize(["-noenv"], readConfigFiles=False)
+    gmsh.initialize(["-noenv"], readConfigFiles=False, interruptible=False)
     try:
         gmsh.option.setNumber("General.Terminal", 0)
         gmsh.option.setNumber("General.NumThreads", 1)
@@ -676,7 +676,7 @@ def workpiece_mesh(micro: QuadMesh, ehm_depth_um, top_size_um=None, max_size_um=
         clean += lp
     key = lambda p: (round(p[0] / tol), round(p[1] / tol))  # noqa: E731
     iface_set = {key(p) for p in clean}
-    gmsh.initialize(["-noenv"], readConfigFiles=False)
+    gmsh.initialize(["-noenv"], readConfigFiles=False, interruptible=False)
     try:
         gmsh.option.setNumber("General.Terminal", 0)
         gmsh.option.setNumber("General.NumThreads", 1)
