@@ -197,9 +197,22 @@ def _both(a, b):
     return cb
 
 
+def with_xdmf(path: Path) -> Path:
+    """Write the ParaView index `NAME.xdmf` (+ `NAME.xdmf.h5`) beside a complete result with
+    frames (cfrpcut.results.xdmf); a failure to index is reported, never fails the run."""
+    from cfrpcut.results.xdmf import write_xdmf
+
+    try:
+        write_xdmf(path)
+    except (OSError, ValueError, KeyError) as e:
+        _say(f"note: no XDMF index for {path.name}: {e}")
+    return path
+
+
 def run_case(case: Case, out_dir: str | Path, *, resume: bool = False, progress=None) -> Path:
     """Build the scene of `case`, run its solver (SPH or FEM in 2D; 3D: scene only) and write
-    `out_dir/<name>.h5`; return the file's path.
+    `out_dir/<name>.h5` (and, for a solver's result, its ParaView index `<name>.xdmf`);
+    return the result's path.
 
     Stale output of an interrupted or killed run (`.NAME.h5.partial`, the checkpoint
     `.NAME.ckpt/`) is detected and reported: resume=True continues from the checkpoint
@@ -239,7 +252,7 @@ def run_case(case: Case, out_dir: str | Path, *, resume: bool = False, progress=
         try:
             ck = C.Checkpointer(case, d, resume_meta=resume_meta, say=_say)
             with ck.signals():
-                return _run_solver(kind, case, d, scene, t0, ck, progress)
+                return with_xdmf(_run_solver(kind, case, d, scene, t0, ck, progress))
         except HealthError as e:
             raise RunError(f"{kind}: {e.diagnosis}") from None
         except C.CheckpointError as e:

@@ -116,6 +116,9 @@ def test_run_with_the_sph_solver_end_to_end(tmp_path):
     assert "Fc_N_per_mm" in h and "Ft_N_per_mm" in h
     # the tool entered the material: it was pushed back at some sample
     assert h["Fc_N_per_mm"].max() > 0
+    # the ParaView index beside it, one grid per frame (tests/test_xdmf.py checks its content)
+    xdmf = (tmp_path / "quickstart.xdmf").read_text()
+    assert xdmf.count('GridType="Uniform"') == len(res.frames)
 
 
 def test_run_set_changes_the_name_and_the_file(tmp_path):

@@ -151,6 +151,9 @@ def test_every_file_written(campaign):
     md = (rep / "report.md").read_text()
     assert "![Fc and Ft against θ](plots/forces_vs_theta.png)" in md
     assert "| claim |" in md
+    # the missing ParaView index was written beside each analysed result with frames
+    sph0 = next(root.glob("theta-0_sph-*"))
+    assert (sph0 / "theta-0_sph.xdmf").is_file() and (sph0 / "theta-0_sph.xdmf.h5").is_file()
 
 
 def test_force_table_equals_known_means(campaign):

@@ -97,6 +97,23 @@ def campaign_changes(campaign_dir: Path) -> tuple[dict[str, str], str | None]:
     return out, None
 
 
+def _index_for_paraview(path: Path, echo) -> None:
+    """The XDMF index beside a result that has none (written by runs before the runner wrote
+    it, cfrpcut.runner.with_xdmf); a result without frames or a read-only folder is noted."""
+    from cfrpcut.results.xdmf import write_xdmf, xdmf_path_for
+
+    if xdmf_path_for(path).exists():
+        return
+    try:
+        write_xdmf(path)
+    except (OSError, ValueError, KeyError) as e:
+        if echo:
+            echo(f"no XDMF index for {path.name}: {' '.join(str(e).split())}")
+        return
+    if echo:
+        echo(f"wrote the missing XDMF index beside {path.name}")
+
+
 # --------------------------------------------------------------------------- one result
 def _f(v) -> float:
     try:
@@ -432,6 +449,7 @@ def build_report(campaign_dir, measured=None, out=None, plots: bool = True, echo
         row["change"] = changes.get(c["dir"]) if changes else None
         rows.append(row)
         extras.append(ex)
+        _index_for_paraview(c["path"], echo)
     forces = tables.forces_frame(rows)
     comparison = tables.comparison_table(forces)
     claims = rc.evaluate_claims(forces, meas)

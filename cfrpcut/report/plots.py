@@ -149,7 +149,15 @@ def field_snapshot(path, ex: dict):
     plt = _plt()
     from matplotlib.colors import ListedColormap
 
-    span = np.ptp(pos, axis=0) if len(pos) else np.ones(2)
+    # the view: the bulk of the live nodes (0.2–99.8 percentiles, +10 %), not a few fragments
+    # thrown far off (FEM debris, loose particles), which would shrink the scene to a corner
+    live = pos[alive] if alive.any() else pos
+    lo = np.percentile(live, 0.2, axis=0) if len(live) else np.zeros(2)
+    hi = np.percentile(live, 99.8, axis=0) if len(live) else np.ones(2)
+    pad = 0.1 * np.maximum(hi - lo, 1.0)
+    lo, hi = lo - pad, hi + pad
+    outside = int(np.sum(np.any((live < lo) | (live > hi), axis=1)))
+    span = hi - lo
     panel_w = float(np.clip(4.2 * span[0] / max(span[1], 1e-9), 2.5, 7.0))  # equal axes: follow the domain
     fig, axes = plt.subplots(1, 2, figsize=(2 * panel_w + 2.6, 4.6), constrained_layout=True, sharey=True)
     size = max(0.2, min(6.0, 2.0e4 / max(pos.shape[0], 1)))
@@ -172,10 +180,12 @@ def field_snapshot(path, ex: dict):
         o = np.asarray(outline, dtype=np.float64)
         for ax in axes:
             ax.fill(o[:, 0] + txy[0], o[:, 1] + txy[1], color="0.6", alpha=0.5, lw=0.8, ec="0.3")
-            ax.set_xlim(pos[:, 0].min() - 2, pos[:, 0].max() + 2)
-            ax.set_ylim(pos[:, 1].min() - 2, max(pos[:, 1].max(), txy[1]) + 2)
+    for ax in axes:
+        ax.set_xlim(lo[0], hi[0])
+        ax.set_ylim(lo[1], hi[1])
     t = fr.get("time_s")
-    fig.suptitle(f"{ex['alias']}: last frame" + (f", t = {float(t):.3g} s" if t is not None else ""))
+    fig.suptitle(f"{ex['alias']}: last frame" + (f", t = {float(t):.3g} s" if t is not None else "")
+                 + (f" ({outside} nodes outside the view)" if outside else ""))
     for ax in axes:
         ax.set_aspect("equal")
         ax.set_xlabel("x (µm)")
