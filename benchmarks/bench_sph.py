@@ -140,7 +140,7 @@ def profile(st, E, data, params, steps):
             return S.hourglass_dt(x, d["x_ref"], d["m_phys"], d["rho"], d["e_hg"], d["start"],
                                   nb, h, kind, prm[S.P_TC_COEF], prm[S.P_CFL], sc["vol"])
     rhs_args = (() if "k_hg" not in inspect.signature(eq.rhs_dir.py_func).parameters
-                else (sc["vol"],))
+                else (sc["vol"], d["eps_pair"]))
     passes = {
         "lists (check)": lambda: S.maintain_lists(x, d["x_build"], d["start"], d["nbr"],
                                                   prm[S.P_R_LIST], prm[S.P_SKIN], ist, False),

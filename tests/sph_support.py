@@ -12,7 +12,7 @@ from cfrpcut.sph import equations as eq
 from cfrpcut.sph import ghosts as gh
 from cfrpcut.sph.gradient import LAMBDA_FLOOR, kinematics
 from cfrpcut.sph.kernels import WENDLAND_C2, kernel_w
-from cfrpcut.sph.neighbours import VerletList
+from cfrpcut.sph.neighbours import VerletList, carry_pair_state
 from cfrpcut.sph.timestep import CFL, CFL_ACCEL, longitudinal_modulus_isotropic, stable_dt
 
 # epoxy matrix (the numbers; the project's constants are in cfrpcut.materials.data)
@@ -59,8 +59,10 @@ class Sim:
     def __init__(self, x, dx, h_over_dx=1.3, rho=RHO_MATRIX, E=E_MATRIX, nu=NU_MATRIX,
                  alpha=0.1, beta=0.0, eta=0.1, av_mode=eq.AV_APPROACHING, tc_mode=eq.TENSILE_OFF, tc_coef=0.0, ts_n=4,
                  skin_over_dx=0.3, kind=WENDLAND_C2, fixed=None, v_fixed=None, ghosts=None,
-                 cfl=CFL):
+                 cfl=CFL, pair_state=False):
         self.n_real = x.shape[0]
+        self.pair_state = pair_state  # hourglass pair errors carried per pair (docs/sph.md)
+        self.eps_pair = np.zeros((0, 2))
         self.ghosts = ghosts
         ng = 0 if ghosts is None else len(ghosts)
         n = self.n_real + ng
@@ -140,6 +142,13 @@ class Sim:
 
     # passes --------------------------------------------------------------------------------
     def kinematics(self):
+        if self.pair_state and self.vl.needs_rebuild(self.x):
+            old = (self.vl.start, self.vl.nbr, self.eps_pair)
+            self.vl.build(self.x)
+            eps = np.zeros((len(self.vl.nbr), 2))
+            if old[0] is not None:
+                carry_pair_state(*old, self.vl.start, self.vl.nbr, eps)
+            self.eps_pair = eps
         self.vl.update(self.x)
         vol = self.m / self.rho
         kinematics(self.x, self.v, vol, self.vl.start, self.vl.nbr, self.h, self.kind,
@@ -152,6 +161,14 @@ class Sim:
 
     def _rhs(self):
         self.force[:] = 0.0  # rhs adds into f, as every engine contributor does
+        if self.pair_state:
+            eq.rhs_dir(self.x, self.v, self.m, self.rho, self.stress, self.lc, self.gradv,
+                       self.c, self.vl.start, self.vl.nbr, self.h, self.kind, self.alpha,
+                       self.beta, self.eta, self.av_mode, self.tc_mode, self.tc_coef, self.ts_n,
+                       self.w_dp, self.x_ref, self.F, self.e_hg, np.zeros((0, eq.HG_NSHAPE)),
+                       False, False, self.force, self.fterm, self.p_stress, self.p_visc,
+                       self.p_ts, np.empty(len(self.x)), self.eps_pair)
+            return
         eq.rhs(self.x, self.v, self.m, self.rho, self.stress, self.lc, self.gradv, self.c,
                self.vl.start, self.vl.nbr, self.h, self.kind, self.alpha, self.beta, self.eta,
                self.av_mode, self.tc_mode, self.tc_coef, self.ts_n, self.w_dp, self.x_ref,
@@ -171,6 +188,9 @@ class Sim:
         self._refresh_ghost_kinematics()
         self.kinematics()
         eq.update_deformation(self.F[:nr], self.rho[:nr], self.gradv[:nr], dt)
+        if self.pair_state:
+            eq.advance_pair_errors(self.x, self.v, self.gradv, self.vl.start, self.vl.nbr, dt,
+                                   self.eps_pair)
         elastic_update(self.stress, self.gradv, dt, self.lam, self.mu, nr)
         self._refresh_ghost_kinematics()  # ρ of the ghosts
         self._refresh_ghost_stress()

@@ -56,7 +56,8 @@ def _evaluate(x, v, m, rho, stress, c, kind=WENDLAND_C2, alpha=0.1, beta=1.0, ts
     else:
         eq.rhs_dir(x, v, m, rho, stress, lc, gv, c, st, nb, H, kind, alpha, beta, 0.1, av_mode,
                    tc_mode, ts_eps, 4, kernel_w(kind, DX, H), x_ref, F, e_hg, hg_shape, hg_dir, av_dir,
-                   out["force"], out["fterm"], out["ps"], out["pv"], out["pt"], k_hg)
+                   out["force"], out["fterm"], out["ps"], out["pv"], out["pt"], k_hg,
+                   np.zeros((0, 2)))
         out["k_hg"] = k_hg
     out["lc"] = lc
     out["gradv"] = gv
@@ -423,3 +424,68 @@ def test_ghosts_give_full_support_at_the_planes(kind_of):
     # same neighbours in a different order: equal to the round-off of ~20 terms
     assert np.allclose(lam[: len(x)][mid], bulk, rtol=1e-13)
     assert np.allclose(lc[: len(x)][mid][:, 0, 1], 0.0, atol=1e-12)
+
+
+def test_pair_errors_vanish_for_linear_motion_and_match_the_reference_form():
+    """equations.advance_pair_errors: (a) a linear velocity field (stretch, shear and spin) on
+    a disordered block leaves every pair error at round-off over many steps (δv_ij = 0 because
+    the corrected gradient is exact for linear fields); (b) after one small step of a random
+    motion from rest the pair errors equal the reference form ½(F_i + F_j) X_ij − x_ij (X the
+    positions before the step, F = I + dt ∇v) to first order in dt|∇v|."""
+    x, v, m, rho, stress, c = _random_state(seed=5)
+    n = len(x)
+    st, nb = build_verlet(x, 2 * H + 0.3 * DX)
+    lc = np.zeros((n, 2, 2))
+    gv = np.zeros((n, 2, 2))
+    L = np.array([[2e6, 5e6], [-3e6, -1e6]])                       # 1/s: spin and strain
+    dt = 1e-10                                                      # |L| dt ≈ 6e-4 per step
+    eps = np.zeros((len(nb), 2))
+    xs = x.copy()
+    for _ in range(200):
+        vs = xs @ L.T
+        xs += dt * vs                                  # the pair moves; the lists stay valid
+        kinematics(xs, vs, m / rho, st, nb, H, WENDLAND_C2, LAMBDA_FLOOR, lc, gv)
+        eq.advance_pair_errors(xs, vs, gv, st, nb, dt, eps)
+    scale = 200 * dt * np.abs(L).max() * 2 * H       # the separation change over the run
+    # the corrected gradient reproduces a linear field to ~1e-10 relative (test_gradient);
+    # summed over 200 steps the error stays far below 1e-8 of the motion
+    assert np.abs(eps).max() < 1e-8 * scale
+    # (b) a random (non-affine) motion, one step from the configuration X
+    rng = np.random.default_rng(1)
+    vr = rng.normal(0.0, 1.0, (n, 2))
+    xn = x + dt * vr
+    kinematics(xn, vr, m / rho, st, nb, H, WENDLAND_C2, LAMBDA_FLOOR, lc, gv)
+    eps[:] = 0.0
+    eq.advance_pair_errors(xn, vr, gv, st, nb, dt, eps)
+    i = np.repeat(np.arange(n), np.diff(st))
+    j = nb[: st[-1]]
+    Fm = np.eye(2) + dt * 0.5 * (gv[i] + gv[j])
+    ref = np.einsum("kab,kb->ka", Fm, x[i] - x[j]) - (xn[i] - xn[j])
+    size = np.abs(ref).max()
+    assert size > 0.1 * dt * np.abs(vr).max()      # a real, non-affine error
+    # the forms differ by dt² L̄ v_ij: relative O(dt |∇v|) (≈ 1e-4 here, measured 3e-5)
+    assert np.abs(eps[: st[-1]] - ref).max() < 10 * dt * np.abs(gv).max() * size
+
+
+def test_pair_state_is_carried_across_a_rebuild():
+    """neighbours.carry_pair_state: after random moves and a rebuild, every surviving pair
+    keeps its value, every new pair starts at zero."""
+    from cfrpcut.sph.neighbours import carry_pair_state
+
+    rng = np.random.default_rng(2)
+    x = lattice(20, 15, DX) + 0.1 * DX * rng.uniform(-1, 1, (300, 2))
+    r_list = 2 * H + 0.3 * DX
+    st0, nb0 = build_verlet(x, r_list)
+    i0 = np.repeat(np.arange(len(x)), np.diff(st0))
+    val0 = np.stack([i0 * 1000.0 + nb0[: st0[-1]], -np.ones(st0[-1])], axis=1)
+    x1 = x + 0.4 * DX * rng.uniform(-1, 1, x.shape)
+    st1, nb1 = build_verlet(x1, r_list)
+    val1 = np.full((st1[-1], 2), np.nan)
+    carry_pair_state(st0, nb0, val0, st1, nb1, val1)
+    old = set(zip(i0.tolist(), nb0[: st0[-1]].tolist()))
+    i1 = np.repeat(np.arange(len(x)), np.diff(st1))
+    kept = np.array([(a, b) in old for a, b in zip(i1.tolist(), nb1[: st1[-1]].tolist())])
+    assert 0 < kept.sum() < len(kept)                  # both kinds occur
+    np.testing.assert_array_equal(val1[kept, 0], i1[kept] * 1000.0 + nb1[: st1[-1]][kept])
+    np.testing.assert_array_equal(val1[kept, 1], -1.0)
+    np.testing.assert_array_equal(val1[~kept], 0.0)

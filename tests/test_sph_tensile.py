@@ -26,7 +26,7 @@ def one_thread():
     numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
 
 
-def run_plate(tc_mode, tc_coef, steps):
+def run_plate(tc_mode, tc_coef, steps, pair_state=False):
     lam, mu = lame(E_MATRIX, NU_MATRIX)
     exx = 0.02
     eyy = -lam / (lam + 2 * mu) * exx
@@ -37,7 +37,7 @@ def run_plate(tc_mode, tc_coef, steps):
     ix = np.arange(len(x)) % NX
     fixed = (ix < 3) | (ix >= NX - 3)
     s = Sim(x, DX, tc_mode=tc_mode, tc_coef=tc_coef, alpha=0.1, fixed=fixed,
-            v_fixed=lambda t: np.zeros(2))
+            v_fixed=lambda t: np.zeros(2), pair_state=pair_state)
     s.rho[:] = RHO_MATRIX / ((1 + exx) * (1 + eyy))
     s.F[:, 0, 0] = 1 + exx
     s.F[:, 1, 1] = 1 + eyy
@@ -57,10 +57,13 @@ def run_plate(tc_mode, tc_coef, steps):
                 particle_rms=np.std(st[inner]), particle_dev=np.abs(st[inner] - 1).max())
 
 
-@pytest.mark.parametrize("tc_mode, tc_coef", [(eq.TENSILE_HOURGLASS, 1.0),
-                                              (eq.TENSILE_ARTIFICIAL_STRESS, 0.3)])
-def test_plate_in_tension_stable_with_control(tc_mode, tc_coef):
-    r = run_plate(tc_mode, tc_coef, steps=5000)
+@pytest.mark.parametrize("tc_mode, tc_coef, pair_state", [(eq.TENSILE_HOURGLASS, 1.0, False),
+                                                          (eq.TENSILE_HOURGLASS, 1.0, True),
+                                                          (eq.TENSILE_ARTIFICIAL_STRESS, 0.3, False)])
+def test_plate_in_tension_stable_with_control(tc_mode, tc_coef, pair_state):
+    # pair_state: the pair errors integrated per pair and carried across list builds
+    # (equations.advance_pair_errors) instead of measured from the reference configuration
+    r = run_plate(tc_mode, tc_coef, steps=5000, pair_state=pair_state)
     assert r["min_pair"] >= 0.5
     # "uniform within 2 %": the stress *field* — the kernel (Shepard) average of the particle
     # stresses, what the particles represent — its rms over the particles, and every

@@ -82,7 +82,7 @@ def rhs(x, v, m, rho, stress, lc, gradv, c, start, nbr, h, kind,
     rhs_dir(x, v, m, rho, stress, lc, gradv, c, start, nbr, h, kind,
             alpha, beta, eta, av_mode, tc_mode, tc_coef, ts_n, w_dp, x_ref, F, e_hg,
             np.zeros((0, HG_NSHAPE)), False, False, force, fterm, p_stress, p_visc, p_ts,
-            np.empty(x.shape[0]))
+            np.empty(x.shape[0]), np.zeros((0, 2)))
 
 
 @njit(cache=True, inline="always")
@@ -97,7 +97,7 @@ def _dir_factor(hg_shape, i, nx, ny):
 @njit(cache=True, parallel=True, fastmath=FASTMATH)
 def rhs_dir(x, v, m, rho, stress, lc, gradv, c, start, nbr, h, kind,
             alpha, beta, eta, av_mode, tc_mode, tc_coef, ts_n, w_dp, x_ref, F, e_hg, hg_shape,
-            hg_dir, av_dir, force, fterm, p_stress, p_visc, p_ts, k_hg):
+            hg_dir, av_dir, force, fterm, p_stress, p_visc, p_ts, k_hg, pair_eps):
     """The SPH right-hand side: pair forces and their power, gathered per particle.
 
     Inputs: x, v (n, 2) m, m/s; m (n,) kg/m; rho (n,) kg/m³; stress (n, 6) Pa (Voigt
@@ -115,7 +115,10 @@ def rhs_dir(x, v, m, rho, stress, lc, gradv, c, start, nbr, h, kind,
         caller scales it down for damage/plasticity), hg_shape (n, HG_NSHAPE) its direction
         dependence (an anisotropic phase's longitudinal modulus along n over e_hg0, φ_i(n)),
         or (0, HG_NSHAPE) for φ = 1 (isotropic); with hg_dir the pair spring uses
-        e_i φ_i(x̂_ij). Arrays unused by a mode may be dummies. av_dir (with hg_shape given):
+        e_i φ_i(x̂_ij). pair_eps (nnz, 2): the pair errors ε_ij carried per list entry
+        (`advance_pair_errors`, docs/sph.md "Pair errors that survive list builds") instead of
+        ½(F_i + F_j) X_ij − x_ij; (0, 2) for the reference form (x_ref, F).
+        Arrays unused by a mode may be dummies. av_dir (with hg_shape given):
         the viscosity's signal speed is the longitudinal wave speed along the pair,
         c_i √φ_i(x̂_ij), instead of c_i.
 
@@ -151,6 +154,7 @@ def rhs_dir(x, v, m, rho, stress, lc, gradv, c, start, nbr, h, kind,
     use_av = alpha > 0.0 or beta > 0.0
     use_dir = hg_dir and hg_shape.shape[0] == n
     use_av_dir = av_dir and hg_shape.shape[0] == n
+    use_pair = pair_eps.shape[0] > 0
     inv_wdp = 1.0 / w_dp if w_dp > 0.0 else 0.0
     inv_h2 = 1.0 / (h * h)
     # per-particle pre-pass (no scatter): P_i = V_i σ_i L_i (2×2, not symmetric) and
@@ -285,12 +289,17 @@ def rhs_dir(x, v, m, rho, stress, lc, gradv, c, start, nbr, h, kind,
                 # pair error ε_ij = ½(F_i + F_j) X_ij − x_ij: zero for every homogeneous
                 # deformation (and to second order for smooth ones); only pairs that were
                 # neighbours in the reference configuration (|X_ij| < 2h) carry it
-                rx0 = xr_i - x_ref[j, 0]
-                ry0 = yr_i - x_ref[j, 1]
-                rr02 = rx0 * rx0 + ry0 * ry0
-                if rr02 < r2max:
+                if use_pair:
+                    rr02 = 0.0                 # every current pair carries its own error
+                    ex = pair_eps[k, 0]
+                    ey = pair_eps[k, 1]
+                else:
+                    rx0 = xr_i - x_ref[j, 0]
+                    ry0 = yr_i - x_ref[j, 1]
+                    rr02 = rx0 * rx0 + ry0 * ry0
                     ex = 0.5 * ((f00_i + F[j, 0, 0]) * rx0 + (f01_i + F[j, 0, 1]) * ry0) - dx
                     ey = 0.5 * ((f10_i + F[j, 1, 0]) * rx0 + (f11_i + F[j, 1, 1]) * ry0) - dy
+                if rr02 < r2max:
                     # central force along x̂_ij ∝ ε_ij·x̂_ij: restoring, antisymmetric, no torque;
                     # f = k_ij (ε_ij·x̂_ij) x̂_ij with the pair-spring stiffness
                     # k_ij = α_hg Ē V_i V_j W_ij / h²: the current W_ij (reuses this pair's
@@ -466,3 +475,36 @@ def hourglass_error(x, x_ref, F, start, nbr, h, kind, out):
             num += w0 * math.sqrt(ex * ex + ey * ey)
             den += w0 * rr0
         out[i] = num / den if den > 0.0 else 0.0
+
+
+@njit(cache=True, parallel=True)
+def advance_pair_errors(x, v, gradv, start, nbr, dt, eps):
+    """Integrate the pair errors of the hourglass control over one step, per list entry:
+
+        ε̇_ij = L̄_ij ε_ij − δv_ij,   δv_ij = v_ij − L̄_ij x_ij,   L̄_ij = ½(∇v_i + ∇v_j)
+
+    ε_ij is the predicted separation (convected with the pair's mean velocity gradient) minus
+    the actual one, i.e. the accumulated residual of the linear velocity reconstruction: zero
+    for every linear velocity field (the corrected gradient is exact, so δv = 0 to round-off,
+    rotations included), non-zero only for the non-affine (zig-zag, hourglass) part of the
+    motion. The state lives on the pair, not on a reference configuration, so nothing is
+    reset when the lists are rebuilt (`neighbours.carry_pair_state`). Forward Euler with the
+    step's x_{n+1}, v_{n+½} and ∇v_{n+½}: the same data as the force evaluation that follows.
+    Rows in parallel (each entry is written by its own row: no races); ε_ji = −ε_ij to
+    round-off because L̄ is symmetric in i, j."""
+    n = x.shape[0]
+    for i in prange(n):
+        for k in range(start[i], start[i + 1]):
+            j = nbr[k]
+            dx = x[i, 0] - x[j, 0]
+            dy = x[i, 1] - x[j, 1]
+            l00 = 0.5 * (gradv[i, 0, 0] + gradv[j, 0, 0])
+            l01 = 0.5 * (gradv[i, 0, 1] + gradv[j, 0, 1])
+            l10 = 0.5 * (gradv[i, 1, 0] + gradv[j, 1, 0])
+            l11 = 0.5 * (gradv[i, 1, 1] + gradv[j, 1, 1])
+            rvx = v[i, 0] - v[j, 0] - (l00 * dx + l01 * dy)
+            rvy = v[i, 1] - v[j, 1] - (l10 * dx + l11 * dy)
+            ex = eps[k, 0]
+            ey = eps[k, 1]
+            eps[k, 0] = ex + dt * (l00 * ex + l01 * ey - rvx)
+            eps[k, 1] = ey + dt * (l10 * ex + l11 * ey - rvy)

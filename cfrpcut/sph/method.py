@@ -79,6 +79,7 @@ class SphParams:
     hg_plastic_tangent: bool = False  # matrix in plastic flow: spring modulus × H/(H + 3G)
     hg_directional: bool = False      # spring modulus n⊗n:C:n⊗n along the pair (fibre, EHM)
     av_directional: bool = True       # viscosity signal speed along the pair, c √φ(n)
+    hg_pair_state: bool = False       # pair errors carried per pair across list builds
 
     @property
     def h(self) -> float:
@@ -121,6 +122,7 @@ class SphParams:
         p[S.P_HG_TANGENT] = 1.0 if self.hg_plastic_tangent else 0.0
         p[S.P_HG_DIR] = 1.0 if self.hg_directional else 0.0
         p[S.P_AV_DIR] = 1.0 if self.av_directional else 0.0
+        p[S.P_HG_PAIR] = 1.0 if self.hg_pair_state else 0.0
         return p
 
 
@@ -182,6 +184,10 @@ def method_arrays(p: Particles, props: dict, params: SphParams, fibre_d2: float 
         prm=prm, ist=np.zeros(S.NIST, np.int64), wacc=np.zeros(S.NWACC), r_old=np.zeros(3),
         r_new=np.zeros(3), vol=np.zeros(n), bad=np.zeros(n, np.uint8), e_hg0=M.copy(), F_hg=eye.copy(), rho_scratch=p.rho0.copy(),
         hg_shape=hg_shape_rows(p.phase.astype(np.int64), props, mod),
+        eps_pair=np.zeros((cap if params.hg_pair_state else 0, 2)),
+        eps_prev=np.zeros((cap if params.hg_pair_state else 0, 2)),
+        start_prev=np.zeros(n + 1, np.int64),
+        nbr_prev=np.zeros(cap if params.hg_pair_state else 0, np.int64),
     )
     d["prm"][S.P_FIBRE_D2] = fibre_d2
     assert tuple(d) == S.DATA_FIELDS

@@ -223,3 +223,24 @@ class VerletList:
     def mean_neighbours(self) -> float:
         n = self.start.shape[0] - 1
         return float(self.start[n]) / max(n, 1)
+
+
+@njit(cache=True, parallel=True)
+def carry_pair_state(start_old, nbr_old, val_old, start, nbr, val):
+    """Per-pair state across a list rebuild: val[k] of the new entry (i, j) = val_old of the
+    same pair in the old lists, zero for a pair that is new. Rows in parallel; a linear search
+    of the old row (≈ 30 entries) per new entry."""
+    n = start.shape[0] - 1
+    m = val.shape[1]
+    for i in prange(n):
+        a = start_old[i]
+        b = start_old[i + 1]
+        for k in range(start[i], start[i + 1]):
+            j = nbr[k]
+            for c in range(m):
+                val[k, c] = 0.0
+            for ko in range(a, b):
+                if nbr_old[ko] == j:
+                    for c in range(m):
+                        val[k, c] = val_old[ko, c]
+                    break

@@ -41,7 +41,7 @@ from cfrpcut.materials.matrix import flow_stress, matrix_update_plane
 from cfrpcut.materials.props import MAT_D, MAT_G, ORTHO_Q0
 from cfrpcut.sph import equations as eq
 from cfrpcut.sph.gradient import kinematics
-from cfrpcut.sph.neighbours import build_verlet, max_displacement
+from cfrpcut.sph.neighbours import build_verlet, carry_pair_state, max_displacement
 from cfrpcut.sph.timestep import stable_dt
 
 #: the method's arrays, in the order of the data tuple
@@ -50,7 +50,7 @@ DATA_FIELDS = (
     "lc", "gradv", "start", "nbr", "x_build", "fterm", "p_stress", "p_visc", "p_ts",
     "x_ref", "e_hg", "accel", "w_pl", "w_dmg", "props_fibre", "props_matrix", "props_ehm",
     "prm", "ist", "wacc", "r_old", "r_new", "vol", "bad", "e_hg0", "F_hg", "rho_scratch",
-    "hg_shape",
+    "hg_shape", "eps_pair", "eps_prev", "start_prev", "nbr_prev",
 )
 
 # prm: float64 parameters
@@ -76,6 +76,7 @@ P_HG_FAILED = 18   # > 0: no hourglass control on damaged (failed) particles (e_
 P_HG_TANGENT = 19  # > 0: a matrix particle in plastic flow gets the tangent stiffness (hg_modulus)
 P_HG_DIR = 20      # > 0: the springs use each particle's modulus along the pair (hg_shape)
 P_AV_DIR = 21      # > 0: the viscosity's signal speed is the wave speed along the pair (hg_shape)
+P_HG_PAIR = 22     # > 0: the hourglass pair errors are state per pair, carried across list builds
 NPRM = 24
 
 # ist: int64 counters
@@ -238,14 +239,26 @@ def sph_rhs(x, v, f, active, step, t, dt, out, data):
     (m_phys, rho, stress, shat, mstate, fstate, F, F_old, phase, c,
      lc, gradv, start, nbr, x_build, fterm, p_stress, p_visc, p_ts,
      x_ref, e_hg, accel, w_pl, w_dmg, pf, pm, pe, prm, ist, wacc, r_old, r_new, vol, bad, e_hg0, F_hg, rho_scr,
-     hg_shape) = data
+     hg_shape, eps_pair, eps_prev, start_prev, nbr_prev) = data
     n = x.shape[0]
     h = prm[P_H]
     kind = int(prm[P_KIND])
     first = dt == 0.0 and ist[I_BUILDS] == 0
     builds = ist[I_BUILDS]
+    pair = prm[P_HG_PAIR] > 0.0 and eps_pair.shape[0] > 0   # (0, 2) arrays when off
+    if pair and (first or prm[P_SKIN] <= 0.0
+                 or max_displacement(x, x_build) >= 0.5 * prm[P_SKIN]):
+        # the lists are about to be rebuilt: keep the old ones and their pair errors
+        for k in range(n + 1):
+            start_prev[k] = start[k]
+        for k in range(ist[I_NNZ]):
+            nbr_prev[k] = nbr[k]
+            eps_prev[k, 0] = eps_pair[k, 0]
+            eps_prev[k, 1] = eps_pair[k, 1]
     maintain_lists(x, x_build, start, nbr, prm[P_R_LIST], prm[P_SKIN], ist, first)
-    if ist[I_BUILDS] != builds and prm[P_HG_RESET] > 0.0:
+    if pair and ist[I_BUILDS] != builds:
+        carry_pair_state(start_prev, nbr_prev, eps_prev, start, nbr, eps_pair)
+    if ist[I_BUILDS] != builds and prm[P_HG_RESET] > 0.0 and not pair:
         # reference update of the hourglass control at each list build: the pair error is
         # measured from the configuration of the last build (x_ref = x, F_hg = I), so it
         # stays the non-affine part of the recent motion instead of the accumulated drift
@@ -269,7 +282,9 @@ def sph_rhs(x, v, f, active, step, t, dt, out, data):
             F_old[i, 1, 0] = F[i, 1, 0]
             F_old[i, 1, 1] = F[i, 1, 1]
         eq.update_deformation(F, rho, gradv, dt)
-        if prm[P_HG_RESET] > 0.0:
+        if pair:
+            eq.advance_pair_errors(x, v, gradv, start, nb, dt, eps_pair)
+        elif prm[P_HG_RESET] > 0.0:
             for i in range(n):                 # update_deformation also updates a density
                 rho_scr[i] = rho[i]
             eq.update_deformation(F_hg, rho_scr, gradv, dt)
@@ -293,7 +308,7 @@ def sph_rhs(x, v, f, active, step, t, dt, out, data):
     eq.rhs_dir(x, v, m_phys, rho, stress, lc, gradv, c, start, nb, h, kind,
                prm[P_ALPHA], prm[P_BETA], prm[P_ETA], int(prm[P_AV_MODE]), int(prm[P_TC_MODE]),
                prm[P_TC_COEF], int(prm[P_TS_N]), prm[P_W_DP], x_ref, F_ref, e_hg,
-               hg_shape, hg_dir, av_dir, f, fterm, p_stress, p_visc, p_ts, vol)
+               hg_shape, hg_dir, av_dir, f, fterm, p_stress, p_visc, p_ts, vol, eps_pair)
     # (vol now holds K_i of the hourglass springs, for hourglass_dt below: scratch, rewritten
     # before the next step's kinematics)
     eq.term_work_rates(fterm, v, n, r_new)
