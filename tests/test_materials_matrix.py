@@ -191,3 +191,41 @@ def test_elastic_energy_closed_form():
     e = 1e-3
     [(s, sbar, st, *_)] = run_path(props, [[e, -NU * e, -NU * e, 0, 0, 0]])
     assert matrix_elastic_energy(sbar, st, props) == pytest.approx(0.5 * E * e * e, rel=1e-12)
+
+
+@pytest.mark.parametrize("mode", ["sph", "fem"])
+def test_plane_strain_entry_equals_the_3d_path(mode):
+    """matrix_update_plane (the z-rotation specialisation) against matrix_update on the same
+    F's embedded in 3D (F33 = 1): a random plane path of large rotations, stretch and shear,
+    through yield and, in SPH mode, damage. The two evaluate the same formulas in another
+    order, so they agree to round-off: 1e-9 of the stress scale (σ_ult ≈ 1e8 Pa, so ~0.1 Pa)
+    over 400 increments, each of which compounds the previous stress."""
+    from cfrpcut.materials.matrix import matrix_update_plane
+
+    props = P.matrix_props(mode=mode)
+    rng = np.random.default_rng(11)
+    F2 = np.eye(2)
+    s2, s3 = np.zeros(6), np.zeros(6)
+    st2, st3 = np.zeros(P.MAT_NSTATE), np.zeros(P.MAT_NSTATE)
+    sig2, sig3 = np.zeros(6), np.zeros(6)
+    damaged = False
+    for k in range(400):
+        th = 0.02 * rng.normal()
+        rot = np.array([[np.cos(th), -np.sin(th)], [np.sin(th), np.cos(th)]])
+        F2n = rot @ (np.eye(2) + 0.004 * rng.normal(size=(2, 2)) + np.array([[0.0, 0.006], [0, 0]])) @ F2
+        F3o, F3n = np.eye(3), np.eye(3)
+        F3o[:2, :2], F3n[:2, :2] = F2, F2n
+        ok2, wp2, wd2 = matrix_update_plane(F2, F2n, s2, st2, props, sig2)
+        ok3, wp3, wd3 = matrix_update(F3o, F3n, s3, st3, props, sig3)
+        assert ok2 and ok3
+        np.testing.assert_allclose(sig2, sig3, rtol=0, atol=1e-9 * 1e8)
+        np.testing.assert_allclose(st2, st3, rtol=1e-9, atol=1e-12)
+        assert abs(wp2 - wp3) <= 1e-9 * max(abs(wp3), 1.0) and abs(wd2 - wd3) <= 1e-9 * max(abs(wd3), 1.0)
+        damaged |= st2[2] > 0.5
+        F2 = F2n
+    assert st2[0] > 0.1                        # it yielded well into the table
+    assert damaged == (mode == "sph")          # and, in SPH mode, degraded
+    # an inverted step is refused by both, stress zeroed
+    bad = np.array([[-1.0, 0.0], [0.0, 1.0]]) @ F2
+    assert not matrix_update_plane(F2, bad, s2.copy(), st2.copy(), props, sig2)[0]
+    assert np.all(sig2 == 0.0)

@@ -136,6 +136,90 @@ def velocity_gradient(v, quads, b, L):
                 L[e, i, j] = s
 
 
+@njit(cache=True, inline="always", fastmath=_FM)
+def quad_force(x, v, n0, n1, n2, n3, sxx, syy, sxy, g0, g1, g2, g3, k, cv):
+    """Internal force of one quad on its nodes n0..n3 at x, v (the body of element_forces):
+    f_a = A b_a·σ (σ = sxx, syy, sxy, already scaled by the element's multiplier) plus the FB
+    stiffness hourglass k γ⁰_a q, q = Σ γ⁰_a x_a (reference gammas g0..g3), plus the viscous
+    one cv γ_a (γ·v) with the current gammas when cv > 0. Returns the eight components
+    (f0x, f0y, …, f3y), the stiffness hourglass energy ½ k q·q and the viscous power cv |γ·v|²."""
+    x0, y0 = x[n0, 0], x[n0, 1]
+    x1, y1 = x[n1, 0], x[n1, 1]
+    x2, y2 = x[n2, 0], x[n2, 1]
+    x3, y3 = x[n3, 0], x[n3, 1]
+    # current mean derivatives, unscaled by 1/2A: A·b = ½ (y13, y20, y31, y02 | x31, ...)
+    abx0 = 0.5 * (y1 - y3)
+    abx1 = 0.5 * (y2 - y0)
+    abx2 = -abx0
+    abx3 = -abx1
+    aby0 = 0.5 * (x3 - x1)
+    aby1 = 0.5 * (x0 - x2)
+    aby2 = -aby0
+    aby3 = -aby1
+    # f_a = A b_a · σ
+    f0x = sxx * abx0 + sxy * aby0
+    f0y = sxy * abx0 + syy * aby0
+    f1x = sxx * abx1 + sxy * aby1
+    f1y = sxy * abx1 + syy * aby1
+    f2x = sxx * abx2 + sxy * aby2
+    f2y = sxy * abx2 + syy * aby2
+    f3x = sxx * abx3 + sxy * aby3
+    f3y = sxy * abx3 + syy * aby3
+    ehg = 0.0
+    phgv = 0.0
+    if k != 0.0:
+        # stiffness hourglass: q = Σ γ⁰_a x_a, f_a += k γ⁰_a q
+        qx = g0 * x0 + g1 * x1 + g2 * x2 + g3 * x3
+        qy = g0 * y0 + g1 * y1 + g2 * y2 + g3 * y3
+        ehg = 0.5 * k * (qx * qx + qy * qy)
+        fqx = k * qx
+        fqy = k * qy
+        f0x += g0 * fqx
+        f0y += g0 * fqy
+        f1x += g1 * fqx
+        f1y += g1 * fqy
+        f2x += g2 * fqx
+        f2y += g2 * fqy
+        f3x += g3 * fqx
+        f3y += g3 * fqy
+    if cv > 0.0:
+        # current gamma: γ_a = h_a − (h·x) b_ax − (h·y) b_ay
+        area = 0.5 * ((x2 - x0) * (y3 - y1) - (x3 - x1) * (y2 - y0))
+        hx = (x0 - x1 + x2 - x3) / area
+        hy = (y0 - y1 + y2 - y3) / area
+        c0 = 1.0 - hx * abx0 - hy * aby0
+        c1 = -1.0 - hx * abx1 - hy * aby1
+        c2 = 1.0 - hx * abx2 - hy * aby2
+        c3 = -1.0 - hx * abx3 - hy * aby3
+        rx = c0 * v[n0, 0] + c1 * v[n1, 0] + c2 * v[n2, 0] + c3 * v[n3, 0]
+        ry = c0 * v[n0, 1] + c1 * v[n1, 1] + c2 * v[n2, 1] + c3 * v[n3, 1]
+        phgv = cv * (rx * rx + ry * ry)
+        fvx = cv * rx
+        fvy = cv * ry
+        f0x += c0 * fvx
+        f0y += c0 * fvy
+        f1x += c1 * fvx
+        f1y += c1 * fvy
+        f2x += c2 * fvx
+        f2y += c2 * fvy
+        f3x += c3 * fvx
+        f3y += c3 * fvy
+    return f0x, f0y, f1x, f1y, f2x, f2y, f3x, f3y, ehg, phgv
+
+
+@njit(cache=True, inline="always")
+def store_quad_force(fe, e, f):
+    """fe[e] (4, 2) ← the first eight components of a quad_force result."""
+    fe[e, 0, 0] = f[0]
+    fe[e, 0, 1] = f[1]
+    fe[e, 1, 0] = f[2]
+    fe[e, 1, 1] = f[3]
+    fe[e, 2, 0] = f[4]
+    fe[e, 2, 1] = f[5]
+    fe[e, 3, 0] = f[6]
+    fe[e, 3, 1] = f[7]
+
+
 @njit(cache=True, parallel=True, fastmath=_FM)
 def element_forces(x, v, quads, stress, gamma0, k_hg, c_hgv, alive, fe, e_hg, p_hgv):
     """Internal nodal forces per element, with FB hourglass control.
@@ -152,7 +236,6 @@ def element_forces(x, v, quads, stress, gamma0, k_hg, c_hgv, alive, fe, e_hg, p_
     """
     m = quads.shape[0]
     for e in prange(m):
-        n0, n1, n2, n3 = quads[e, 0], quads[e, 1], quads[e, 2], quads[e, 3]
         off = alive[e]
         if off <= 0.0:
             for a in range(4):
@@ -161,80 +244,13 @@ def element_forces(x, v, quads, stress, gamma0, k_hg, c_hgv, alive, fe, e_hg, p_
             e_hg[e] = 0.0
             p_hgv[e] = 0.0
             continue
-        x0, y0 = x[n0, 0], x[n0, 1]
-        x1, y1 = x[n1, 0], x[n1, 1]
-        x2, y2 = x[n2, 0], x[n2, 1]
-        x3, y3 = x[n3, 0], x[n3, 1]
-        # current mean derivatives, unscaled by 1/2A: A·b = ½ (y13, y20, y31, y02 | x31, ...)
-        abx0 = 0.5 * (y1 - y3)
-        abx1 = 0.5 * (y2 - y0)
-        abx2 = -abx0
-        abx3 = -abx1
-        aby0 = 0.5 * (x3 - x1)
-        aby1 = 0.5 * (x0 - x2)
-        aby2 = -aby0
-        aby3 = -aby1
-        sxx = stress[e, 0] * off
-        syy = stress[e, 1] * off
-        sxy = stress[e, 3] * off
-        # f_a = A b_a · σ
-        f0x = sxx * abx0 + sxy * aby0
-        f0y = sxy * abx0 + syy * aby0
-        f1x = sxx * abx1 + sxy * aby1
-        f1y = sxy * abx1 + syy * aby1
-        f2x = sxx * abx2 + sxy * aby2
-        f2y = sxy * abx2 + syy * aby2
-        f3x = sxx * abx3 + sxy * aby3
-        f3y = sxy * abx3 + syy * aby3
-        # stiffness hourglass: q = Σ γ⁰_a x_a, f_a += k γ⁰_a q
-        g0, g1, g2, g3 = gamma0[e, 0], gamma0[e, 1], gamma0[e, 2], gamma0[e, 3]
-        qx = g0 * x0 + g1 * x1 + g2 * x2 + g3 * x3
-        qy = g0 * y0 + g1 * y1 + g2 * y2 + g3 * y3
-        k = k_hg[e] * off
-        e_hg[e] = 0.5 * k * (qx * qx + qy * qy)
-        fqx = k * qx
-        fqy = k * qy
-        f0x += g0 * fqx
-        f0y += g0 * fqy
-        f1x += g1 * fqx
-        f1y += g1 * fqy
-        f2x += g2 * fqx
-        f2y += g2 * fqy
-        f3x += g3 * fqx
-        f3y += g3 * fqy
-        cv = c_hgv[e] * off
-        if cv > 0.0:
-            # current gamma: γ_a = h_a − (h·x) b_ax − (h·y) b_ay
-            area = 0.5 * ((x2 - x0) * (y3 - y1) - (x3 - x1) * (y2 - y0))
-            hx = (x0 - x1 + x2 - x3) / area
-            hy = (y0 - y1 + y2 - y3) / area
-            c0 = 1.0 - hx * abx0 - hy * aby0
-            c1 = -1.0 - hx * abx1 - hy * aby1
-            c2 = 1.0 - hx * abx2 - hy * aby2
-            c3 = -1.0 - hx * abx3 - hy * aby3
-            rx = c0 * v[n0, 0] + c1 * v[n1, 0] + c2 * v[n2, 0] + c3 * v[n3, 0]
-            ry = c0 * v[n0, 1] + c1 * v[n1, 1] + c2 * v[n2, 1] + c3 * v[n3, 1]
-            p_hgv[e] = cv * (rx * rx + ry * ry)
-            fvx = cv * rx
-            fvy = cv * ry
-            f0x += c0 * fvx
-            f0y += c0 * fvy
-            f1x += c1 * fvx
-            f1y += c1 * fvy
-            f2x += c2 * fvx
-            f2y += c2 * fvy
-            f3x += c3 * fvx
-            f3y += c3 * fvy
-        else:
-            p_hgv[e] = 0.0
-        fe[e, 0, 0] = f0x
-        fe[e, 0, 1] = f0y
-        fe[e, 1, 0] = f1x
-        fe[e, 1, 1] = f1y
-        fe[e, 2, 0] = f2x
-        fe[e, 2, 1] = f2y
-        fe[e, 3, 0] = f3x
-        fe[e, 3, 1] = f3y
+        f = quad_force(x, v, quads[e, 0], quads[e, 1], quads[e, 2], quads[e, 3],
+                       stress[e, 0] * off, stress[e, 1] * off, stress[e, 3] * off,
+                       gamma0[e, 0], gamma0[e, 1], gamma0[e, 2], gamma0[e, 3],
+                       k_hg[e] * off, c_hgv[e] * off)
+        store_quad_force(fe, e, f)
+        e_hg[e] = f[8]
+        p_hgv[e] = f[9]
 
 
 def node_element_incidence(quads: np.ndarray, n_nodes: int):

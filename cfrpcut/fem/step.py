@@ -41,8 +41,8 @@ from cfrpcut.engine.layout import (I_STARTED, I_STEP, P_KT_RATIO, P_PEN_C, O_COH
 from cfrpcut.fem.cohesive import cohesive_energy, cohesive_forces
 from cfrpcut.fem.cohesive_mesh import fail_by_connectivity
 from cfrpcut.fem.erosion import live_nodes
-from cfrpcut.fem.quad import (characteristic_length, deformation_gradient, element_forces,
-                              element_geometry, velocity_gradient)
+from cfrpcut.fem.quad import (characteristic_length, deformation_gradient, element_geometry,
+                              quad_force, store_quad_force)
 from cfrpcut.fem.tie import tie_gather, tie_interpolate
 from cfrpcut.materials.ehm import ehm_update_plane
 from cfrpcut.materials.fibre import fibre_elastic_energy, fibre_update_plane
@@ -82,8 +82,8 @@ NIST = 6
 DATA_FIELDS = (
     "m_phys", "quads", "b0", "area0", "gamma0", "k_hg", "c_hgv", "alive", "phase",
     "F", "F_old", "stress", "shat", "mstate", "fstate", "failed", "edens",
-    "b", "area", "Lv", "q_stress", "zero_stress", "zeros_m", "fe", "e_hg", "p_hgv",
-    "e_dummy", "p_dummy", "rho0", "c_el", "lchar",
+    "b", "area", "ev", "fe", "fe_q", "e_hg", "p_hgv",
+    "e_dummy", "rho0", "c_el", "lchar",
     "ptr", "inc_e", "inc_c",
     "cnodes", "cbulk", "cstate", "cprops", "calive", "calive_old", "fc", "ctrac", "cdw", "cenergy",
     "cptr", "cinc_e", "cinc_c",
@@ -151,24 +151,88 @@ def _stored_density(e, phase, F, shat, mstate, fstate, pf, pm, pe):
     return fibre_elastic_energy(F3, fstate[e], pe)
 
 
-@njit(cache=True, parallel=True)
-def bulk_viscosity(Lv, area, area0, rho0, c_el, alive, b1, b2, q_stress):
+@njit(cache=True, inline="always")
+def bulk_pressure(ev, area, area0, rho0, c, b1, b2):
     """Bulk viscosity pressure, Abaqus/Explicit form (the paper's code; its defaults b1 = 0.06,
     b2 = 1.2 are the config's): q = −b1 ρ c ℓ ε̇v (always) + ρ (b2 ℓ ε̇v)² (compression only),
-    ℓ = √A, ρ = ρ0 A0/A, ε̇v = tr L; stored as the stress −q I (xx, yy, zz) so that its forces
-    and its work are its own energy term."""
-    for e in prange(Lv.shape[0]):
-        ev = Lv[e, 0, 0] + Lv[e, 1, 1]
-        q = 0.0
-        if alive[e] > 0.0:
-            ell = math.sqrt(area[e])
-            rho = rho0[e] * area0[e] / area[e]
-            q = -b1 * rho * c_el[e] * ell * ev
-            if ev < 0.0:
-                q += rho * (b2 * ell * ev) ** 2
-        q_stress[e, 0] = -q
-        q_stress[e, 1] = -q
-        q_stress[e, 2] = -q
+    ℓ = √A, ρ = ρ0 A0/A, ε̇v = tr L. It acts as the stress −q I, with its own forces and work."""
+    ell = math.sqrt(area)
+    rho = rho0 * area0 / area
+    q = -b1 * rho * c * ell * ev
+    if ev < 0.0:
+        q += rho * (b2 * ell * ev) ** 2
+    return q
+
+
+@njit(cache=True, parallel=True)
+def internal_forces(x, v, quads, b, stress, gamma0, k_hg, c_hgv, alive, area, area0, rho0, c_el,
+                    b1, b2, bulk, fe_s, fe_h, fe_q, e_hg, p_hgv, r_el, ev):
+    """The three internal-force kinds of every element in one pass (fem.quad.quad_force each):
+    fe_s the stress forces and r_el their power Σ_a fe_s·v_a (the element's stress work rate),
+    fe_h the hourglass forces with e_hg, p_hgv, fe_q the bulk viscosity's (when bulk; its
+    pressure from ε̇v = Σ_a v_a·b_a, the current mean derivatives b of element_geometry; ε̇v
+    into ev for the stable step). Kept apart so that each kind has its own work; a deleted
+    element gives zeros."""
+    for e in prange(quads.shape[0]):
+        off = alive[e]
+        n0, n1, n2, n3 = quads[e, 0], quads[e, 1], quads[e, 2], quads[e, 3]
+        if off <= 0.0:
+            for a in range(4):
+                for c in range(2):
+                    fe_s[e, a, c] = 0.0
+                    fe_h[e, a, c] = 0.0
+                    fe_q[e, a, c] = 0.0
+            e_hg[e] = 0.0
+            p_hgv[e] = 0.0
+            r_el[e] = 0.0
+            ev[e] = 0.0
+            continue
+        fs = quad_force(x, v, n0, n1, n2, n3, stress[e, 0] * off, stress[e, 1] * off,
+                        stress[e, 3] * off, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        store_quad_force(fe_s, e, fs)
+        r_el[e] = (fs[0] * v[n0, 0] + fs[1] * v[n0, 1] + fs[2] * v[n1, 0] + fs[3] * v[n1, 1]
+                   + fs[4] * v[n2, 0] + fs[5] * v[n2, 1] + fs[6] * v[n3, 0] + fs[7] * v[n3, 1])
+        fh = quad_force(x, v, n0, n1, n2, n3, 0.0, 0.0, 0.0, gamma0[e, 0], gamma0[e, 1],
+                        gamma0[e, 2], gamma0[e, 3], k_hg[e] * off, c_hgv[e] * off)
+        store_quad_force(fe_h, e, fh)
+        e_hg[e] = fh[8]
+        p_hgv[e] = fh[9]
+        if bulk:
+            dv = 0.0
+            for a in range(4):
+                dv += v[quads[e, a], 0] * b[e, a, 0] + v[quads[e, a], 1] * b[e, a, 1]
+            ev[e] = dv
+            sq = -bulk_pressure(dv, area[e], area0[e], rho0[e], c_el[e], b1, b2) * off
+            store_quad_force(fe_q, e, quad_force(x, v, n0, n1, n2, n3, sq, sq, 0.0, 0.0, 0.0,
+                                                 0.0, 0.0, 0.0, 0.0))
+        else:
+            ev[e] = 0.0
+            for a in range(4):
+                fe_q[e, a, 0] = 0.0
+                fe_q[e, a, 1] = 0.0
+
+
+@njit(cache=True, parallel=True)
+def gather3(fa, fb, fc, ptr, elem, corner, oa, ob, oc):
+    """o (n, 2) = Σ over incident entries of f[e, corner, :] for three element arrays at once
+    (per node, fixed order: thread-independent)."""
+    for i in prange(oa.shape[0]):
+        ax = ay = bx = by = cx = cy = 0.0
+        for k in range(ptr[i], ptr[i + 1]):
+            e = elem[k]
+            a = corner[k]
+            ax += fa[e, a, 0]
+            ay += fa[e, a, 1]
+            bx += fb[e, a, 0]
+            by += fb[e, a, 1]
+            cx += fc[e, a, 0]
+            cy += fc[e, a, 1]
+        oa[i, 0] = ax
+        oa[i, 1] = ay
+        ob[i, 0] = bx
+        ob[i, 1] = by
+        oc[i, 0] = cx
+        oc[i, 1] = cy
 
 
 @njit(cache=True, parallel=True)
@@ -218,8 +282,8 @@ def fem_rhs(x, v, f, active, step, t, dt, out, data):
     """The FEM contributor (module docstring)."""
     (m_phys, quads, b0, area0, gamma0, k_hg, c_hgv, alive, phase,
      F, F_old, stress, shat, mstate, fstate, failed, edens,
-     b, area, Lv, q_stress, zero_stress, zeros_m, fe, e_hg, p_hgv,
-     e_dummy, p_dummy, rho0, c_el, lchar,
+     b, area, ev, fe, fe_q, e_hg, p_hgv,
+     e_dummy, rho0, c_el, lchar,
      ptr, inc_e, inc_c,
      cnodes, cbulk, cstate, cprops, calive, calive_old, fc, ctrac, cdw, cenergy,
      cptr, cinc_e, cinc_c,
@@ -289,19 +353,13 @@ def fem_rhs(x, v, f, active, step, t, dt, out, data):
                     wacc[W_ER_KE] += 0.5 * m_phys[i] * (v[i, 0] * v[i, 0] + v[i, 1] * v[i, 1])
                     ist[I_FROZEN] += 1
     # 5. forces by kind
-    element_forces(x, v, quads, stress, gamma0, zeros_m, zeros_m, alive, fe_s, e_dummy, p_dummy)
-    gather_into(fe_s, ptr, inc_e, inc_c, f_s)
+    internal_forces(x, v, quads, b, stress, gamma0, k_hg, c_hgv, alive, area, area0, rho0, c_el,
+                    prm[P_BULK_Q1], prm[P_BULK_Q2], prm[P_HAS_BULK] > 0.0, fe_s, fe, fe_q, e_hg,
+                    p_hgv, r_el, ev)
+    gather3(fe_s, fe, fe_q, ptr, inc_e, inc_c, f_s, f_h, f_q)
     if dt > 0.0:                       # per element: second half of its stress work
-        element_power(fe_s, quads, v, r_el)
         for e in range(m):
             w_el[e] += 0.5 * dt * r_el[e]
-    element_forces(x, v, quads, zero_stress, gamma0, k_hg, c_hgv, alive, fe, e_hg, p_hgv)
-    gather_into(fe, ptr, inc_e, inc_c, f_h)
-    if prm[P_HAS_BULK] > 0.0:
-        velocity_gradient(v, quads, b, Lv)
-        bulk_viscosity(Lv, area, area0, rho0, c_el, alive, prm[P_BULK_Q1], prm[P_BULK_Q2], q_stress)
-        element_forces(x, v, quads, q_stress, gamma0, zeros_m, zeros_m, alive, fe, e_dummy, p_dummy)
-        gather_into(fe, ptr, inc_e, inc_c, f_q)
     if cnodes.shape[0] > 0:
         # a cohesive element fully damaged at both points (SDEG = 1, last step's update) is
         # removed, as Abaqus does by default for cohesive elements (element deletion at
@@ -368,8 +426,7 @@ def fem_rhs(x, v, f, active, step, t, dt, out, data):
             if has_bulk:
                 # Abaqus' element step with bulk viscosity: (L/c)(√(1 + ξ²) − ξ),
                 # ξ = b1 − b2² (L/c) min(0, ε̇v)
-                ev = Lv[e, 0, 0] + Lv[e, 1, 1]
-                xi = prm[P_BULK_Q1] - prm[P_BULK_Q2] ** 2 * d * min(0.0, ev)
+                xi = prm[P_BULK_Q1] - prm[P_BULK_Q2] ** 2 * d * min(0.0, ev[e])
                 d *= math.sqrt(1.0 + xi * xi) - xi
             if d < dte:
                 dte = d

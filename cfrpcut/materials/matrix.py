@@ -30,7 +30,7 @@ from numba import njit
 from .kinematics import unrotated_increment9
 from .props import (MAT_D, MAT_DEGRADE, MAT_EPS_D, MAT_G, MAT_K, MAT_NTAB, MAT_SIG_ULT,
                     MAT_TAB)
-from .voigt import load9, load9_plane, rot6
+from .voigt import load9, rot6
 
 
 @njit(cache=True, inline="always")
@@ -165,9 +165,72 @@ def matrix_update(F_old, F_new, shat, state, props, sigma):
 
 
 @njit(cache=True, inline="always")
+def _rot_z(c, s, a):
+    """Q a Qᵀ of a symmetric tensor a (6-tuple) for the rotation Q about z by (cos, sin) =
+    (c, s); (c, −s) gives Qᵀ a Q. The plane-strain specialisation of voigt.rot6."""
+    a00, a11, a22, a01, a12, a02 = a
+    cc = c * c
+    ss = s * s
+    cs = c * s
+    return (cc * a00 - 2.0 * cs * a01 + ss * a11,
+            ss * a00 + 2.0 * cs * a01 + cc * a11,
+            a22,
+            cs * (a00 - a11) + (cc - ss) * a01,
+            s * a02 + c * a12,
+            c * a02 - s * a12)
+
+
+@njit(cache=True, inline="always")
+def _plane_rotation(f00, f01, f10, f11):
+    """(cos, sin) of the rotation of a plane F = R U (F33 = 1 > 0), det F > 0: R is the in-plane
+    rotation by atan2(F21 − F12, F11 + F22) (kinematics.polar9's closed form)."""
+    a = f00 + f11
+    b = f10 - f01
+    n = math.sqrt(a * a + b * b)
+    return a / n, b / n
+
+
+@njit(cache=True, inline="always")
 def matrix_update_plane(F2_old, F2_new, shat, state, props, sigma):
-    """matrix_update for 2D plane strain from (2,2) in-plane F's (F33 = 1, ε33 = 0)."""
-    return _matrix_update9(load9_plane(F2_old), load9_plane(F2_new), shat, state, props, sigma)
+    """matrix_update for 2D plane strain from (2,2) in-plane F's (F33 = 1, ε33 = 0).
+
+    The same update as the 3D path (kinematics.unrotated_increment9 + return_map_t + rot6),
+    written for F33 = 1: the midpoint increment sym(ΔF F_mid⁻¹) has no zz / out-of-plane part,
+    the polar rotations are about z in closed form, and the rotations act on the in-plane
+    components only (equal to the 3D path to round-off, tests/test_materials_matrix.py)."""
+    o00, o01, o10, o11 = F2_old[0, 0], F2_old[0, 1], F2_old[1, 0], F2_old[1, 1]
+    n00, n01, n10, n11 = F2_new[0, 0], F2_new[0, 1], F2_new[1, 0], F2_new[1, 1]
+    m00 = 0.5 * (o00 + n00)
+    m01 = 0.5 * (o01 + n01)
+    m10 = 0.5 * (o10 + n10)
+    m11 = 0.5 * (o11 + n11)
+    det_m = m00 * m11 - m01 * m10
+    det_n = n00 * n11 - n01 * n10
+    if not (det_m > 0.0 and det_n > 0.0):
+        for k in range(6):
+            sigma[k] = 0.0
+        return False, 0.0, 0.0
+    inv = 1.0 / det_m
+    d00 = n00 - o00
+    d01 = n01 - o01
+    d10 = n10 - o10
+    d11 = n11 - o11
+    # L = ΔF F_mid⁻¹, F_mid⁻¹ = (m11, −m01; −m10, m00) / det
+    l00 = (d00 * m11 - d01 * m10) * inv
+    l01 = (d01 * m00 - d00 * m01) * inv
+    l10 = (d10 * m11 - d11 * m10) * inv
+    l11 = (d11 * m00 - d10 * m01) * inv
+    cm, sm = _plane_rotation(m00, m01, m10, m11)
+    # unrotated increment R_midᵀ D R_mid (tensor components), then engineering shear
+    e = _rot_z(cm, -sm, (l00, l11, 0.0, 0.5 * (l01 + l10), 0.0, 0.0))
+    dwp, dwd = return_map_t(shat, state, (e[0], e[1], e[2], 2.0 * e[3], 2.0 * e[4], 2.0 * e[5]),
+                            props)
+    fac = (1.0 - props[MAT_D]) if state[2] > 0.5 else 1.0
+    cn, sn = _plane_rotation(n00, n01, n10, n11)
+    out = _rot_z(cn, sn, (shat[0], shat[1], shat[2], shat[3], shat[4], shat[5]))
+    for k in range(6):
+        sigma[k] = fac * out[k]
+    return True, dwp, dwd
 
 
 @njit(cache=True, inline="always")
