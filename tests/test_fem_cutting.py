@@ -178,6 +178,20 @@ def test_run_fem_writes_history_frames_summary(tmp_path):
         assert last["von_mises_Pa"].shape == (m,) and last["eps_pl"].shape == (m,)
         assert last["alive"].shape == (n,)
         assert not np.all(last["element_alive"][:])          # deleted elements show
+        # the per-element hourglass energy ½ k q·q is the control's potential: summed over the
+        # live elements it equals the history's hourglass term (its work minus what deleted
+        # elements took along). The frames fall between history samples (every 10 steps
+        # here): compared with the linear interpolation of the two samples around the frame,
+        # within that interval's own change (the term moves by ~1 % per interval) + 1e-3
+        st, hg = hist["step"][:], hist["hourglass_J_per_m"][:]
+        mid = fr[sorted(fr)[1]]
+        s_f = int(mid.attrs["step"])
+        k = int(np.searchsorted(st, s_f))
+        assert 0 < k < len(st)
+        w = (s_f - st[k - 1]) / (st[k] - st[k - 1])
+        e_frame = float(np.sum(mid["hourglass_J_per_m"][:]))
+        assert e_frame > 0
+        assert abs(e_frame - ((1 - w) * hg[k - 1] + w * hg[k])) <= abs(hg[k] - hg[k - 1]) + 1e-3 * e_frame
     xp = write_xdmf(path)
     assert "Quadrilateral" in xp.read_text()
 

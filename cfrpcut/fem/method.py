@@ -353,7 +353,8 @@ def surface_links(model: FemModel) -> tuple[np.ndarray, np.ndarray]:
 
 def frame_of(model: FemModel) -> dict:
     """One /frames entry: node positions/velocities/alive/phase/cohesive damage, and the
-    element connectivity with per-element alive, phase, eps_pl, von Mises (cell data)."""
+    element connectivity with per-element alive, phase, eps_pl, von Mises and stiffness
+    hourglass energy ½ k q·q (cell data)."""
     st = model.state
     d = st.method
     vm = np.zeros(d["quads"].shape[0])
@@ -369,6 +370,7 @@ def frame_of(model: FemModel) -> dict:
         "element_alive": d["alive"] > 0.0, "element_phase": ph.astype(np.int8),
         "eps_pl": np.where(ph == MATRIX, d["mstate"][:, 0], 0.0),
         "von_mises_Pa": vm,
+        "hourglass_J_per_m": d["e_hg"].copy(),
     }
 
 
