@@ -178,6 +178,15 @@ def test_run_fem_writes_history_frames_summary(tmp_path):
         assert last["von_mises_Pa"].shape == (m,) and last["eps_pl"].shape == (m,)
         assert last["alive"].shape == (n,)
         assert not np.all(last["element_alive"][:])          # deleted elements show
+        # the links the elements lack (tie, intact cohesive elements) join the layers of the
+        # micro zone to the EHM below: with them more live nodes reach the bottom anchor
+        from cfrpcut.analysis import surface
+        frame = {k: last[k][()] for k in last}
+        assert frame["node_mass_kg"].shape == (n,) and np.all(frame["node_mass_kg"] > 0)
+        el, ea, links, alive = surface.fem_links(frame, frame["links"], frame["links_intact"])
+        bottom = frame["position_m"][:, 1] <= frame["position_m"][:, 1].min() + 1e-9
+        reach = lambda e, a: surface.connected_to(surface.element_components(n, e, a), bottom).sum()  # noqa: E731
+        assert reach(links, alive) > reach(el, ea)
         # the per-element hourglass energy ½ k q·q is the control's potential: summed over the
         # live elements it equals the history's hourglass term (its work minus what deleted
         # elements took along). The frames fall between history samples (every 10 steps

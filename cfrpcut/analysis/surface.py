@@ -460,7 +460,7 @@ def damage_depth_sph_frame(frame, scene_attrs, select=None, anchor=None) -> floa
     return damage_depth_um(pos, damaged, bulk, float(scene_attrs["cutting_plane_y_um"]), 0.5 * s)
 
 
-def _fem_links(frame, extra_elements, extra_alive):
+def fem_links(frame, extra_elements, extra_alive):
     el = np.asarray(frame["elements"], dtype=np.int64)
     ea = np.asarray(frame["element_alive"], bool)
     if extra_elements is None or len(extra_elements) == 0:
@@ -490,7 +490,7 @@ def measure_fem_frame(frame, scene, scene_attrs, extra_elements=None, extra_aliv
     (anchor: the nodes of live elements within one element size of the lowest, `frame_anchor`,
     or the mask given)."""
     pos = np.asarray(frame["position_m"], dtype=np.float64)[:, :2] * 1e6
-    el, ea, links, alive = _fem_links(frame, extra_elements, extra_alive)
+    el, ea, links, alive = fem_links(frame, extra_elements, extra_alive)
     h = float(scene_attrs["resolution_um"])
     anchor = _fem_anchor(frame, scene_attrs, el, ea, anchor)
     return measure_fem(pos, links, alive, anchor, element_size_um=h, tool_x_um=tool_x_of_frame_um(frame, scene),
@@ -510,7 +510,7 @@ def damage_depth_fem_frame(frame, scene_attrs, extra_elements=None, extra_alive=
     element_alive0: the elements alive at the start (frame 0); elements absent from the start
     (removed with the mesh, e.g. `fem.method.clipped_elements`) are not damage."""
     pos = np.asarray(frame["position_m"], dtype=np.float64)[:, :2] * 1e6
-    el, ea, links, alive = _fem_links(frame, extra_elements, extra_alive)
+    el, ea, links, alive = fem_links(frame, extra_elements, extra_alive)
     anchor = _fem_anchor(frame, scene_attrs, el, ea, anchor)
     bulk = connected_to(element_components(pos.shape[0], links, alive), anchor)
     damaged = np.zeros(pos.shape[0], bool)

@@ -352,11 +352,14 @@ def surface_links(model: FemModel) -> tuple[np.ndarray, np.ndarray]:
 
 
 def frame_of(model: FemModel) -> dict:
-    """One /frames entry: node positions/velocities/alive/phase/cohesive damage, and the
-    element connectivity with per-element alive, phase, eps_pl, von Mises and stiffness
-    hourglass energy ½ k q·q (cell data)."""
+    """One /frames entry: node positions/velocities/alive/phase/cohesive damage/lumped mass
+    (kg per m of width), the element connectivity with per-element alive, phase, eps_pl, von
+    Mises and stiffness hourglass energy ½ k q·q (cell data), and the node links the elements
+    do not hold (`surface_links`: tie triples, cohesive elements) with their intact flags, so
+    that the report finds the same connected pieces as the solver (chip, surface)."""
     st = model.state
     d = st.method
+    links, intact = surface_links(model)
     vm = np.zeros(d["quads"].shape[0])
     S.von_mises_2d(d["stress"], vm)
     ph = d["phase"]
@@ -371,6 +374,9 @@ def frame_of(model: FemModel) -> dict:
         "eps_pl": np.where(ph == MATRIX, d["mstate"][:, 0], 0.0),
         "von_mises_Pa": vm,
         "hourglass_J_per_m": d["e_hg"].copy(),
+        "node_mass_kg": d["m_phys"].copy(),
+        "links": links,
+        "links_intact": intact,
     }
 
 

@@ -401,6 +401,8 @@ def _frames_fem(res, row, last, notes) -> None:
         if masses is None:
             notes.append("chip: FEM frames without node_mass_kg (lumped masses)")
         else:
+            if "links" in last:   # the tie and the intact cohesive elements connect the layers
+                _, _, el, ea = surface.fem_links(last, last["links"], last.get("links_intact"))
             c = chip.morphology_fem(pos0, pos, masses, el, ea, anchor, element_size_um=h,
                                     cutting_plane_y_um=y_cut, top_um=0.0, tool_x_um=tool_x, tool_y_um=tool_y,
                                     tool_geom_um=np.asarray(res.scene["tool_geom_um"], dtype=np.float64))
