@@ -488,4 +488,8 @@ def test_plane_entry_points_equal_3d_with_plane_F():
         a[0][:] = b[0][:] = 5e7 * rng.normal(size=6)
         ra = matrix_update(F3o, F3, a[0], a[1], mp, a[2])
         rb = matrix_update_plane(F2o, F2, b[0], b[1], mp, b[2])
-        assert ra == rb and all(np.array_equal(x, y) for x, y in zip(a, b))
+        # the matrix's plane entry is a z-rotation specialisation of the same formulas (other
+        # operation order): equal to round-off, 1e-12 of the 5e7 Pa stress scale (one step)
+        assert ra[0] == rb[0] and abs(ra[1] - rb[1]) <= 1e-12 * max(abs(ra[1]), 1.0)
+        for x, y in zip(a, b):
+            np.testing.assert_allclose(x, y, rtol=1e-12, atol=1e-12 * 5e7)

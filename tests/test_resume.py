@@ -27,6 +27,7 @@ ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / "configs" / "quickstart.yaml"
 SETS = ["--set", "cut.length_um=4", "--set", "output.n_frames=3", "--set", "runtime.progress=false"]
 NAME = "quickstart"
+RESULT_FILES = [f"{NAME}.h5", f"{NAME}.xdmf", f"{NAME}.xdmf.h5"]  # the result and its ParaView index
 TIMEOUT_S = 600  # generous: a cold Numba cache compiles the SPH kernels first (about 2 min)
 
 
@@ -127,7 +128,7 @@ def test_sigkill_then_resume_is_bit_identical(reference, killed, tmp_path):
     with h5py.File(out / f"{NAME}.h5", "r") as f:
         assert f.attrs["complete"]
         assert int(f["provenance"].attrs["resumed_from_step"]) == meta["step"]
-    assert sorted(p.name for p in out.iterdir()) == [f"{NAME}.h5"]  # no partial, no checkpoint
+    assert sorted(p.name for p in out.iterdir()) == RESULT_FILES  # no partial, no checkpoint
 
 
 def test_stale_output_without_resume_restarts_cleanly(reference, killed, tmp_path):
@@ -139,7 +140,7 @@ def test_stale_output_without_resume_restarts_cleanly(reference, killed, tmp_pat
     assert re.search(r"found a checkpoint at step \d+ .*restarting from step 0", r.stdout), r.stdout
     assert "resumed from" not in r.stdout
     _assert_same_result(reference, out / f"{NAME}.h5")  # a clean restart, nothing mixed in
-    assert sorted(p.name for p in out.iterdir()) == [f"{NAME}.h5"]
+    assert sorted(p.name for p in out.iterdir()) == RESULT_FILES
 
 
 @pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
