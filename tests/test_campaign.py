@@ -438,11 +438,14 @@ sweep:
     assert read_status(d)["progress"] == 0.5 and read_status(d)["step"] == 10
 
 
-def test_ctrl_c_stops_the_campaign_and_the_rerun_completes_it(tmp_path):
+@pytest.mark.parametrize("driver_ignores_sigint", [False, True])
+def test_ctrl_c_stops_the_campaign_and_the_rerun_completes_it(tmp_path, driver_ignores_sigint):
     """SIGINT to the campaign's process group (what Ctrl-C sends) while both workers run a
     case and a third waits: exit 130, a resume hint, the two running cases recorded as
     interrupted, the waiting one never started (a worker's pool loop would otherwise pick it
-    up after the interrupt), no worker left behind; the rerun completes only the missing."""
+    up after the interrupt), no worker left behind; the rerun completes only the missing.
+    driver_ignores_sigint: the driver started as a background job of a non-interactive shell
+    (SIGINT ignored, only the workers see it) stops all the same."""
     f = tmp_path / "c.yaml"
     f.write_text(f"""version: 1
 name: ctrlc
@@ -458,6 +461,8 @@ sweep:
             "from cfrpcut.campaign.cli import campaign; typer.run(campaign)") % str(Path(__file__).parent)
     proc = subprocess.Popen([sys.executable, "-c", code, str(f), "--out", str(out), "--jobs", "2"],
                             start_new_session=True, stdout=subprocess.PIPE,
+                            preexec_fn=(lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
+                            if driver_ignores_sigint else None,
                             stderr=subprocess.STDOUT, text=True,
                             env={**os.environ, **FAST})
     camp = load_campaign(f)

@@ -242,6 +242,15 @@ class LocalExecutor:
                         _lost(t, "interrupted (the campaign was stopped while this case ran)")
                 raise
             pool.shutdown(wait=True)
+            if broken and any(str(read_status(t["dir"]).get("error", "")).startswith("interrupted")
+                              for t in todo.values()):
+                # the workers left after an interrupt that the driver did not see (it ignores
+                # SIGINT as a background job of a shell, or only the workers were signalled):
+                # the campaign stops as on Ctrl-C, the interrupted cases are 'failed'
+                for t in todo.values():
+                    if read_status(t["dir"]).get("state") == "running":
+                        _lost(t, "interrupted (the campaign was stopped while this case ran)")
+                raise KeyboardInterrupt
             if broken:
                 # a worker died: the cases it was running are failed, the others run again
                 n = len(todo)
