@@ -237,9 +237,7 @@ class LocalExecutor:
                 # checkpoints at the end of its block (≤ 2 s) and its worker exits; one that
                 # does not within the grace period is killed.
                 _stop_workers(pool)
-                for t in todo.values():
-                    if read_status(t["dir"]).get("state") == "running":
-                        _lost(t, "interrupted (the campaign was stopped while this case ran)")
+                _mark_interrupted(todo.values())
                 raise
             pool.shutdown(wait=True)
             if broken and any(str(read_status(t["dir"]).get("error", "")).startswith("interrupted")
@@ -247,9 +245,7 @@ class LocalExecutor:
                 # the workers left after an interrupt that the driver did not see (it ignores
                 # SIGINT as a background job of a shell, or only the workers were signalled):
                 # the campaign stops as on Ctrl-C, the interrupted cases are 'failed'
-                for t in todo.values():
-                    if read_status(t["dir"]).get("state") == "running":
-                        _lost(t, "interrupted (the campaign was stopped while this case ran)")
+                _mark_interrupted(todo.values())
                 raise KeyboardInterrupt
             if broken:
                 # a worker died: the cases it was running are failed, the others run again
@@ -263,6 +259,13 @@ class LocalExecutor:
                     for t in todo.values():
                         on_done(t, _lost(t, "the worker processes could not start"))
                     todo.clear()
+
+
+def _mark_interrupted(tasks) -> None:
+    """Cases still `running` after their workers were stopped are failed: interrupted."""
+    for t in tasks:
+        if read_status(t["dir"]).get("state") == "running":
+            _lost(t, "interrupted (the campaign was stopped while this case ran)")
 
 
 def _stop_workers(pool, grace_s: float = 15.0) -> None:
