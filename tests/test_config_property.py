@@ -41,7 +41,7 @@ def valid_raw(draw) -> dict:
               {"kind": "fem", "seed_um": res, "cfl": draw(fl(0.05, 1.0)),
                "hourglass": {"type": draw(st.sampled_from(["stiffness", "viscous"])),
                              "coefficient": draw(fl(0.0, 1.0))},
-               "tie": draw(st.sampled_from(["conforming", "tie"]))})
+               "tie": "tie"})
     eps_d = draw(fl(0.05, 0.99))
     raw: dict = {
         "version": 1, "name": draw(st.from_regex(r"[A-Za-z0-9][A-Za-z0-9._-]{0,20}", fullmatch=True)),

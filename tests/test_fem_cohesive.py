@@ -52,16 +52,18 @@ def test_elastic_opening_normal_and_shear():
     x, cn, t, n = one_element((dn, 0.0), angle_deg=25.0)
     fc, tr, dw, _ = run_forces(x, cn)
     assert tr[0, :, 0] == pytest.approx([K * dn] * 2, rel=RT)
-    # internal force on each fibre node = +K δn (ℓ/2) n, matrix nodes the opposite; sums to 0
-    assert np.allclose(fc[0, 2], K * dn * 0.5 * ELL * n, rtol=RT, atol=0)
-    assert np.allclose(fc[0, 0], -K * dn * 0.5 * ELL * n, rtol=RT, atol=0)
+    # internal force on each fibre node = +K δn (ℓ/2) n, matrix nodes the opposite, plus the
+    # weight term ∓¼ K δn² t on the nodes of pair a / b (∂ψ/∂x with ψ = ℓ/2 Σ_p ½ K δn²); sums to 0
+    assert np.allclose(fc[0, 2], K * dn * 0.5 * ELL * n - 0.25 * K * dn**2 * t, rtol=RT, atol=0)
+    assert np.allclose(fc[0, 0], -K * dn * 0.5 * ELL * n - 0.25 * K * dn**2 * t, rtol=RT, atol=0)
+    assert np.allclose(fc[0, 3], K * dn * 0.5 * ELL * n + 0.25 * K * dn**2 * t, rtol=RT, atol=0)
     assert np.allclose(fc[0].sum(axis=0), 0.0, atol=1e-12 * K * dn * ELL)
     assert dw[0] == 0.0
     ds = 0.3 * S_STR / K
     x, cn, t, n = one_element((0.0, ds), angle_deg=-70.0)
     fc, tr, _, _ = run_forces(x, cn)
     assert tr[0, :, 1] == pytest.approx([K * ds] * 2, rel=RT)
-    assert np.allclose(fc[0, 3], K * ds * 0.5 * ELL * t, rtol=RT, atol=0)
+    assert np.allclose(fc[0, 3], K * ds * 0.5 * ELL * t + 0.25 * K * ds**2 * t, rtol=RT, atol=0)
     # compression: penalty, no damage
     x, cn, t, n = one_element((-2.0 * N_STR / K, 0.0))
     fc, tr, _, st = run_forces(x, cn)
@@ -79,6 +81,79 @@ def test_rigid_motion_gives_no_force_and_an_open_element_rotates_objectively():
     R = np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]])
     f1, _, _, _ = run_forces(x0 @ R.T + 5e-6, cn)
     assert np.allclose(f1[0], f0[0] @ R.T, rtol=0, atol=RT * np.abs(f0).max())
+
+
+def _damaged_in_compression_and_shear(angle_deg=30.0):
+    """A cohesive element at d = 0.9999 (max opening far above the current one, so the state
+    does not change), closed against the penalty, its faces slid by 0.3 ℓ: tn = Kδn,
+    ts = 1e-4 Kδs, T ∦ Δ, the regime of debonded faces sliding under compression."""
+    dn, ds = -0.4 * N_STR / K, 0.3 * ELL
+    x, cn, _, _ = one_element((dn, ds), angle_deg=angle_deg, shift=(2e-6, 1e-6))
+    x[3] += np.array([0.3, -0.2]) * 0.1 * ds         # the two pairs open differently
+    state = np.zeros((1, 2, 3))
+    state[0, :, 0] = 0.9999   # above d(δm) of this opening (0.9995): the state is frozen
+    state[0, :, 1] = 10.0 * ELL
+    return x, cn, state
+
+
+def _stored(x, cn, state):
+    """ψ = Σ_p (ℓ/2) φ_p at the frozen state (J/m), what erosion would book."""
+    e = np.empty(1)
+    cohesive.cohesive_energy(x, cn, state.copy(), PROPS, np.ones(1), e)
+    return e[0]
+
+
+def test_forces_of_a_damaged_element_are_the_gradient_of_its_energy():
+    # central differences of ψ with steps 1e-4 of the normal closure: truncation ~(h/ℓ)² ~ 1e-15,
+    # round-off ~1e-16·ψ/h ~ 1e-9 of the forces; 1e-7 of the largest force bounds both
+    x, cn, state = _damaged_in_compression_and_shear()
+    fc, tr, _, st = run_forces(x, cn, state.copy())
+    assert np.all(st[0, :, 0] == 0.9999)                     # the state did not change
+    h = 1e-4 * abs(0.4 * N_STR / K)
+    g = np.zeros((4, 2))
+    for a in range(4):
+        for i in range(2):
+            xp, xm = x.copy(), x.copy()
+            xp[a, i] += h
+            xm[a, i] -= h
+            g[a, i] = (_stored(xp, cn, state) - _stored(xm, cn, state)) / (2 * h)
+    scale = np.abs(fc[0]).max()
+    assert np.abs(fc[0] - g).max() < 1e-7 * scale
+    # without the frame and weight terms (the pair forces ±T·w only) the forces miss ∂ψ/∂x
+    # by a large fraction in this regime: the terms matter
+    w = 0.5 * np.linalg.norm(0.5 * (x[1] + x[3]) - 0.5 * (x[0] + x[2]))
+    pair = np.zeros((4, 2))
+    for p, (d_n, d_s) in enumerate(_local(x)):
+        t, n = _frame(x)
+        T = tr[0, p, 0] * n + tr[0, p, 1] * t
+        pair[p], pair[2 + p] = -w * T, w * T
+    assert np.abs(pair - g).max() > 0.05 * scale
+
+
+def _frame(x):
+    a, b = 0.5 * (x[0] + x[2]), 0.5 * (x[1] + x[3])
+    t = (b - a) / np.linalg.norm(b - a)
+    return t, np.array([t[1], -t[0]])
+
+
+def _local(x):
+    t, n = _frame(x)
+    return [((x[2] - x[0]) @ n, (x[2] - x[0]) @ t), ((x[3] - x[1]) @ n, (x[3] - x[1]) @ t)]
+
+
+def test_a_damaged_element_conserves_angular_momentum_and_a_rigid_rotation_does_no_work():
+    x, cn, state = _damaged_in_compression_and_shear(angle_deg=-55.0)
+    fc, _, _, _ = run_forces(x, cn, state.copy())
+    f = fc[0]
+    scale = np.abs(f).max() * np.abs(x).max()
+    # Σ f = 0 and Σ x × f = 0 to round-off (forces ~K δ ℓ, lever arms ~1e-6 m: 1e-12 relative)
+    assert np.abs(f.sum(axis=0)).max() < 1e-12 * np.abs(f).max()
+    torque = float(np.sum(x[:, 0] * f[:, 1] - x[:, 1] * f[:, 0]))
+    assert abs(torque) < 1e-12 * scale
+    # the power of a rigid rotation ω about any point is ω·Σ (x − c) × f = 0
+    c = np.array([-3e-6, 4e-6])
+    power = float(np.sum((x[:, 0] - c[0]) * f[:, 1] - (x[:, 1] - c[1]) * f[:, 0]))
+    assert abs(power) < 1e-12 * np.abs(f).max() * np.abs(x - c).max()
 
 
 def test_monotonic_opening_dissipates_gc_and_peaks_at_the_strength():

@@ -11,6 +11,17 @@ points on stiff penalty interfaces. The law is the shared ``materials.cohesive.c
 (bilinear mixed mode, Camanho–Dávila / BK), called once per point per step (it updates the
 damage state).
 
+Frame and weight terms: the pair forces ±T·w alone are the gradient of the stored energy
+ψ = Σ_p w φ_p(δn_p, δs_p) (w = ℓ/2, φ_p = ½ T·δ of the secant law) only while T ∥ Δ and ℓ is
+fixed. A damaged point in compression (tn = Kδn, ts = (1−d)Kδs) has T ∦ Δ: the pairs exert a
+net moment M = Σ_p w (ts δn − tn δs), and a rotating element does work — energy created or
+destroyed with no change of state; sliding damaged faces (δs ~ ℓ) make it as large as the
+pair forces. The rest of ∂ψ/∂x: the frame rotates with the mid-plane, dn = −t (n·d(b−a))/ℓ,
+dt = n (n·d(b−a))/ℓ, and the weight stretches, dw = ½ t·d(b−a); so
+dψ ∋ G·d(b−a), G = (M/ℓ) n + ½ (φ_a + φ_b) t, i.e. +½G on each node of pair b and −½G on
+each node of pair a. With them the forces are ∂ψ/∂x at fixed damage: Σ f = 0, Σ x × f = 0
+(angular momentum is conserved) and a rigid rotation does no work.
+
 Forces follow the quad's sign convention: ``fc`` is the internal force (acceleration =
 (f_ext − Σ f_int)/m): +T·w on the fibre node, −T·w on the matrix node, T = tn·n + ts·t.
 A cohesive element with alive ≤ 0 (failed by connectivity, or fully damaged and removed by
@@ -77,6 +88,8 @@ def cohesive_forces(x, cnodes, state, props, alive, fc, traction, dw):
         am, bm, af, bf = cnodes[c, 0], cnodes[c, 1], cnodes[c, 2], cnodes[c, 3]
         tx, ty, nx, ny, ell = _frame(x, am, bm, af, bf)
         w = 0.5 * ell
+        moment = 0.0
+        phi = 0.0
         for p in range(2):
             im = am if p == 0 else bm
             jf = af if p == 0 else bf
@@ -86,13 +99,28 @@ def cohesive_forces(x, cnodes, state, props, alive, fc, traction, dw):
             ds = dx * tx + dy * ty
             dwp = _point_update(dn, ds, state[c, p], props, traction[c, p])
             dw[c] += w * dwp
-            Tx = traction[c, p, 0] * nx + traction[c, p, 1] * tx
-            Ty = traction[c, p, 0] * ny + traction[c, p, 1] * ty
+            tn = traction[c, p, 0]
+            ts = traction[c, p, 1]
+            moment += w * (ts * dn - tn * ds)
+            phi += 0.5 * (tn * dn + ts * ds)       # φ_p of the secant law (= cohesive_stored_energy)
+            Tx = tn * nx + ts * tx
+            Ty = tn * ny + ts * ty
             # slots: 0 a_m, 1 b_m, 2 a_f, 3 b_f
             fc[c, p, 0] = -w * Tx
             fc[c, p, 1] = -w * Ty
             fc[c, 2 + p, 0] = w * Tx
             fc[c, 2 + p, 1] = w * Ty
+        # frame and weight terms (module docstring): ±½ G on the b / a pairs' nodes
+        gx = 0.5 * (moment * nx / ell + 0.5 * phi * tx)
+        gy = 0.5 * (moment * ny / ell + 0.5 * phi * ty)
+        fc[c, 0, 0] -= gx
+        fc[c, 0, 1] -= gy
+        fc[c, 2, 0] -= gx
+        fc[c, 2, 1] -= gy
+        fc[c, 1, 0] += gx
+        fc[c, 1, 1] += gy
+        fc[c, 3, 0] += gx
+        fc[c, 3, 1] += gy
 
 
 @njit(cache=True, parallel=True)

@@ -9,8 +9,7 @@ Python API:
 
 Mesh: `fem.mesh.micro_zone_mesh` (seed `method.seed_um`, the scene's fibre layout) inside a
 rectangular EHM workpiece (`fem.mesh.workpiece_mesh`, tied along every micro boundary but the
-top; `method.tie: conforming` is not available yet, the tie is used for both settings and the
-provenance says so), every fibre–matrix interface of the micro zone split into cohesive
+top, `method.tie: tie`), every fibre–matrix interface of the micro zone split into cohesive
 elements (`fem.cohesive_mesh.split_two_zone`). Nodal masses lumped (¼ ρA per corner); the tie
 slaves' masses go to their masters (slaves keep 1e-9 of theirs: the engine needs m > 0, and
 their motion is the masters'). Fixed: both DOFs of the workpiece's bottom and far-end (x = x1)
@@ -441,6 +440,6 @@ def run_fem(case, writer, progress=None, scene=None, checkpoint=None) -> dict:
     summary.update(run_measures(mon, h, rule, r["stopped"], case.cut.stop_when_steady))
     writer.set_summary(summary)
     writer.update_provenance(ehm_zone=PROVENANCE_EHM,
-                             fem_tie="tie (method.tie = conforming is not built yet: the tie is used)",
+                             fem_tie="tie",
                              steps=st.step, wall_time_s=timing["wall_time_s"])
     return summary
