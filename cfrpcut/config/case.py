@@ -321,7 +321,9 @@ class SphMethod(Block):
     kernel: Literal["wendland_c2", "cubic_spline"] = Field(
         "wendland_c2", description="smoothing kernel (support 2h)")
     h_factor: float = Field(1.3, ge=1.0, le=2.5, description="smoothing length h = h_factor · spacing")
-    cfl: float = Field(0.3, gt=0.0, le=1.0, description="dt = cfl · h / c_max")
+    # 0.4 (was 0.3): same forces and damage depth in cutting, 0.75 × the steps; at 0.5 stray
+    # damage at the zone's boundaries (docs/sph.md "Time step"); the plate is stable to 1.1
+    cfl: float = Field(0.4, gt=0.0, le=1.0, description="dt = cfl · h / c_max (docs/sph.md)")
     av_alpha: float = Field(0.1, ge=0.0, le=2.0,
                             description="Monaghan artificial viscosity, linear term (small: DESIGN)")
     av_beta: float = Field(0.0, ge=0.0, le=4.0,
@@ -385,8 +387,9 @@ class FemMethod(Block):
                                    "docs/fem.md)")
     hourglass: Hourglass = Field(default_factory=Hourglass)
     bulk_viscosity: BulkViscosity = Field(default_factory=BulkViscosity)
-    tie: Literal["conforming", "tie"] = Field(
-        "conforming", description="micro/EHM junction: shared nodes or a tie constraint")
+    # the alternative, a conforming graded transition (shared nodes), is not built
+    tie: Literal["tie"] = Field("tie", description="micro/EHM junction: the micro zone's boundary "
+                                                  "nodes tied to the EHM mesh")
 
     @property
     def resolution_um(self) -> float:
