@@ -156,6 +156,16 @@ def _say(message: str) -> None:
     print(message, flush=True)
 
 
+def apply_threads(case: Case) -> int:
+    """Set Numba's thread count from `runtime.threads` (null: all of Numba's threads, i.e.
+    NUMBA_NUM_THREADS or the cores; more than that is capped); returns the count in use."""
+    import numba
+
+    if case.runtime.threads is not None:
+        numba.set_num_threads(max(1, min(int(case.runtime.threads), numba.config.NUMBA_NUM_THREADS)))
+    return int(numba.get_num_threads())
+
+
 def _run_solver(kind: str, case: Case, d: Path, scene, t0: float, ck, progress=None) -> Path:
     from cfrpcut.results import hdf5, provenance
     if kind == "sph":
@@ -166,8 +176,7 @@ def _run_solver(kind: str, case: Case, d: Path, scene, t0: float, ck, progress=N
         from cfrpcut.fem.method import run_fem as run_method
 
     prov = provenance.collect(subcommand="run", case_name=case.name, solver=f"{kind} (2D)",
-                              ehm_zone=PROVENANCE_EHM,
-                              threads=int(os.environ.get("NUMBA_NUM_THREADS", "0") or 0))
+                              ehm_zone=PROVENANCE_EHM, threads=apply_threads(case))
     path = result_path(case, d)
     try:
         with hdf5.ResultWriter(path, config_yaml=case_to_yaml(case), provenance=prov, scene=scene,

@@ -106,10 +106,18 @@ def test_run_with_the_sph_solver_end_to_end(tmp_path):
     """A real (very short) SPH cut through the CLI: history, frames and summary are written."""
     from cfrpcut.results.hdf5 import read_result
 
-    r = runner.invoke(app, ["run", str(QUICK), "--out", str(tmp_path),
-                            "--set", "cut.length_um=3", "--set", "output.n_frames=2"])
+    import numba
+
+    before = numba.get_num_threads()
+    try:   # runtime.threads is applied by `run` (it was read only by campaigns)
+        r = runner.invoke(app, ["run", str(QUICK), "--out", str(tmp_path), "--set", "cut.length_um=3",
+                                "--set", "output.n_frames=2", "--set", "runtime.threads=1"])
+        assert numba.get_num_threads() == 1
+    finally:
+        numba.set_num_threads(before)
     assert r.exit_code == 0, r.output
     res = read_result(tmp_path / "quickstart.h5")
+    assert res.provenance["threads"] == 1
     h = res.history
     assert len(h["time_s"]) > 10 and h["time_s"][-1] > 0
     assert len(res.frames) >= 2
