@@ -161,8 +161,10 @@ def apply_threads(case: Case) -> int:
     NUMBA_NUM_THREADS or the cores; more than that is capped); returns the count in use."""
     import numba
 
+    from cfrpcut.campaign.executors import set_threads
+
     if case.runtime.threads is not None:
-        numba.set_num_threads(max(1, min(int(case.runtime.threads), numba.config.NUMBA_NUM_THREADS)))
+        set_threads(int(case.runtime.threads))
     return int(numba.get_num_threads())
 
 

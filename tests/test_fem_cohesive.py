@@ -122,35 +122,24 @@ def test_forces_of_a_damaged_element_are_the_gradient_of_its_energy():
     # without the frame and weight terms (the pair forces ±T·w only) the forces miss ∂ψ/∂x
     # by a large fraction in this regime: the terms matter
     w = 0.5 * np.linalg.norm(0.5 * (x[1] + x[3]) - 0.5 * (x[0] + x[2]))
+    a, b = 0.5 * (x[0] + x[2]), 0.5 * (x[1] + x[3])
+    t = (b - a) / np.linalg.norm(b - a)
+    n = np.array([t[1], -t[0]])
     pair = np.zeros((4, 2))
-    for p, (d_n, d_s) in enumerate(_local(x)):
-        t, n = _frame(x)
+    for p in range(2):
         T = tr[0, p, 0] * n + tr[0, p, 1] * t
         pair[p], pair[2 + p] = -w * T, w * T
     assert np.abs(pair - g).max() > 0.05 * scale
-
-
-def _frame(x):
-    a, b = 0.5 * (x[0] + x[2]), 0.5 * (x[1] + x[3])
-    t = (b - a) / np.linalg.norm(b - a)
-    return t, np.array([t[1], -t[0]])
-
-
-def _local(x):
-    t, n = _frame(x)
-    return [((x[2] - x[0]) @ n, (x[2] - x[0]) @ t), ((x[3] - x[1]) @ n, (x[3] - x[1]) @ t)]
 
 
 def test_a_damaged_element_conserves_angular_momentum_and_a_rigid_rotation_does_no_work():
     x, cn, state = _damaged_in_compression_and_shear(angle_deg=-55.0)
     fc, _, _, _ = run_forces(x, cn, state.copy())
     f = fc[0]
-    scale = np.abs(f).max() * np.abs(x).max()
-    # Σ f = 0 and Σ x × f = 0 to round-off (forces ~K δ ℓ, lever arms ~1e-6 m: 1e-12 relative)
+    # Σ f = 0 and Σ (x − c) × f = 0 to round-off (forces ~K δ ℓ, lever arms ~1e-6 m: 1e-12
+    # relative): no net force, no net torque, so a rigid rotation ω about any point c, whose
+    # power is ω Σ (x − c) × f, does no work
     assert np.abs(f.sum(axis=0)).max() < 1e-12 * np.abs(f).max()
-    torque = float(np.sum(x[:, 0] * f[:, 1] - x[:, 1] * f[:, 0]))
-    assert abs(torque) < 1e-12 * scale
-    # the power of a rigid rotation ω about any point is ω·Σ (x − c) × f = 0
     c = np.array([-3e-6, 4e-6])
     power = float(np.sum((x[:, 0] - c[0]) * f[:, 1] - (x[:, 1] - c[1]) * f[:, 0]))
     assert abs(power) < 1e-12 * np.abs(f).max() * np.abs(x - c).max()

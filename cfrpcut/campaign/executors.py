@@ -59,7 +59,9 @@ def plan_threads(jobs: int | None, threads: int | None, cores: int | None = None
 
 
 # ------------------------------------------------------------------------------ the worker
-def _set_threads(threads: int) -> None:
+def set_threads(threads: int) -> None:
+    """Numba's thread count for this process: the environment before numba is imported,
+    `numba.set_num_threads` (capped at NUMBA_NUM_THREADS) after."""
     if "numba" not in sys.modules:
         os.environ["NUMBA_NUM_THREADS"] = str(threads)
         return
@@ -138,7 +140,7 @@ def execute_case(task: Task) -> dict[str, Any]:
 
 def _execute(task: Task) -> dict[str, Any]:
     d = Path(task["dir"])
-    _set_threads(int(task["threads"]))
+    set_threads(int(task["threads"]))
     t0 = time.time()
     common = {"hash": task["digest"], "alias": task["alias"], "host": socket.gethostname(),
               "pid": os.getpid(), "threads": int(task["threads"]), "started": now_iso(),
