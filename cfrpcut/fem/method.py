@@ -223,7 +223,7 @@ def method_arrays(cm, tz, props: dict, densities: dict, shear: dict, *, kappa_s:
         node_live=node_live, was_live=node_live.copy(),
         prm=prm, wacc=np.zeros(S.NWACC), ist=np.zeros(S.NIST, np.int64), r_old=np.zeros(4),
         fe_s=np.zeros((m, 4, 2)), r_el=np.zeros(m), w_el=np.zeros(m), wp_el=np.zeros(m),
-        frozen_now=np.zeros(n, np.uint8),
+        frozen_now=np.zeros(n, np.uint8), w_dmg_el=np.zeros(m),
     )
     assert tuple(d) == S.DATA_FIELDS
     return d, mass

@@ -37,6 +37,8 @@ thread count.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit, prange
 
@@ -46,7 +48,7 @@ HOURGLASS_BASE = (1.0, -1.0, 1.0, -1.0)
 
 
 @njit(cache=True, inline="always")
-def _mean_derivatives(x0, y0, x1, y1, x2, y2, x3, y3, b):
+def mean_derivatives(x0, y0, x1, y1, x2, y2, x3, y3, b):
     """Fill b (4, 2) with the FB mean derivatives; return the signed area A."""
     area = 0.5 * ((x2 - x0) * (y3 - y1) - (x3 - x1) * (y2 - y0))
     inv2a = 0.5 / area
@@ -70,7 +72,7 @@ def element_geometry(x, quads, b, area):
     m = quads.shape[0]
     for e in prange(m):
         n0, n1, n2, n3 = quads[e, 0], quads[e, 1], quads[e, 2], quads[e, 3]
-        area[e] = _mean_derivatives(x[n0, 0], x[n0, 1], x[n1, 0], x[n1, 1],
+        area[e] = mean_derivatives(x[n0, 0], x[n0, 1], x[n1, 0], x[n1, 1],
                                     x[n2, 0], x[n2, 1], x[n3, 0], x[n3, 1], b[e])
 
 
@@ -99,28 +101,30 @@ def hourglass_stiffness(area0, b0, shear_modulus, kappa, k_hg):
         k_hg[e] = kappa * shear_modulus[e] * area0[e] * s * 0.125
 
 
+@njit(cache=True, inline="always")
+def centre_F(x, quads, b0, e):
+    """(F00, F01, F10, F11) of element e: F_ij = Σ_a x_ai b⁰_aj (exact for the bilinear quad)."""
+    f00 = 0.0
+    f01 = 0.0
+    f10 = 0.0
+    f11 = 0.0
+    for a in range(4):
+        n = quads[e, a]
+        f00 += x[n, 0] * b0[e, a, 0]
+        f01 += x[n, 0] * b0[e, a, 1]
+        f10 += x[n, 1] * b0[e, a, 0]
+        f11 += x[n, 1] * b0[e, a, 1]
+    return f00, f01, f10, f11
+
+
 @njit(cache=True, parallel=True)
 def deformation_gradient(x, quads, b0, F):
-    """F (m, 2, 2) at the element centre: F_ij = Σ_a x_ai b⁰_aj (exact for the bilinear quad).
+    """F (m, 2, 2) at the element centre (`centre_F`).
 
     b0: reference mean derivatives (m, 4, 2). The out-of-plane stretch is 1 (plane strain).
     """
-    m = quads.shape[0]
-    for e in prange(m):
-        f00 = 0.0
-        f01 = 0.0
-        f10 = 0.0
-        f11 = 0.0
-        for a in range(4):
-            n = quads[e, a]
-            f00 += x[n, 0] * b0[e, a, 0]
-            f01 += x[n, 0] * b0[e, a, 1]
-            f10 += x[n, 1] * b0[e, a, 0]
-            f11 += x[n, 1] * b0[e, a, 1]
-        F[e, 0, 0] = f00
-        F[e, 0, 1] = f01
-        F[e, 1, 0] = f10
-        F[e, 1, 1] = f11
+    for e in prange(quads.shape[0]):
+        F[e, 0, 0], F[e, 0, 1], F[e, 1, 0], F[e, 1, 1] = centre_F(x, quads, b0, e)
 
 
 @njit(cache=True, parallel=True)
@@ -269,18 +273,33 @@ def node_element_incidence(quads: np.ndarray, n_nodes: int):
     return ptr, elem, corner
 
 
+@njit(cache=True, inline="always")
+def node_sum(fe, ptr, elem, corner, i):
+    """Σ over the incidence entries of node i (ptr, elem, corner) of fe[e, corner, :], in their
+    fixed order: (sx, sy)."""
+    sx = 0.0
+    sy = 0.0
+    for k in range(ptr[i], ptr[i + 1]):
+        sx += fe[elem[k], corner[k], 0]
+        sy += fe[elem[k], corner[k], 1]
+    return sx, sy
+
+
 @njit(cache=True, parallel=True)
 def gather_nodal_forces(fe, ptr, elem, corner, f):
     """f (n, 2) = Σ over incident elements of fe[e, corner, :] (gather per node, race-free)."""
-    n = f.shape[0]
-    for i in prange(n):
-        sx = 0.0
-        sy = 0.0
-        for k in range(ptr[i], ptr[i + 1]):
-            sx += fe[elem[k], corner[k], 0]
-            sy += fe[elem[k], corner[k], 1]
-        f[i, 0] = sx
-        f[i, 1] = sy
+    for i in prange(f.shape[0]):
+        f[i, 0], f[i, 1] = node_sum(fe, ptr, elem, corner, i)
+
+
+@njit(cache=True, inline="always")
+def char_length(x0, y0, x1, y1, x2, y2, x3, y3):
+    """L = A / ℓ_max [m] of one quad, ℓ_max the longest of its 4 edges and 2 diagonals."""
+    area = 0.5 * ((x2 - x0) * (y3 - y1) - (x3 - x1) * (y2 - y0))
+    lmax2 = max((x1 - x0) ** 2 + (y1 - y0) ** 2, (x2 - x1) ** 2 + (y2 - y1) ** 2,
+                (x3 - x2) ** 2 + (y3 - y2) ** 2, (x0 - x3) ** 2 + (y0 - y3) ** 2,
+                (x2 - x0) ** 2 + (y2 - y0) ** 2, (x3 - x1) ** 2 + (y3 - y1) ** 2)
+    return area / math.sqrt(lmax2)
 
 
 @njit(cache=True, parallel=True)
@@ -291,25 +310,10 @@ def characteristic_length(x, quads, length):
     (OpenRadioss qdlen2 convention; checked against the lumped-mass eigenvalue in
     tests/test_fem_quad.py).
     """
-    m = quads.shape[0]
-    for e in prange(m):
-        px = np.empty(4)
-        py = np.empty(4)
-        for a in range(4):
-            px[a] = x[quads[e, a], 0]
-            py[a] = x[quads[e, a], 1]
-        area = 0.5 * ((px[2] - px[0]) * (py[3] - py[1]) - (px[3] - px[1]) * (py[2] - py[0]))
-        lmax2 = 0.0
-        for a in range(4):
-            c = (a + 1) % 4
-            d2 = (px[c] - px[a]) ** 2 + (py[c] - py[a]) ** 2
-            if d2 > lmax2:
-                lmax2 = d2
-        for a in range(2):
-            d2 = (px[a + 2] - px[a]) ** 2 + (py[a + 2] - py[a]) ** 2
-            if d2 > lmax2:
-                lmax2 = d2
-        length[e] = area / np.sqrt(lmax2)
+    for e in prange(quads.shape[0]):
+        n0, n1, n2, n3 = quads[e, 0], quads[e, 1], quads[e, 2], quads[e, 3]
+        length[e] = char_length(x[n0, 0], x[n0, 1], x[n1, 0], x[n1, 1],
+                                x[n2, 0], x[n2, 1], x[n3, 0], x[n3, 1])
 
 
 @njit(cache=True)

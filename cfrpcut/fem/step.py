@@ -4,28 +4,35 @@
 One step, at the new positions x_{n+1} with the half-step velocities v_{n+½}:
 
 1. tie: slave nodes (micro-zone boundary) take the interpolated master position/velocity;
-2. F of every element from its nodes (`quad.deformation_gradient`, reference b⁰);
+2. F of every element from its nodes (reference b⁰), with its current geometry;
 3. the shared material kernel per element (matrix J2 + FEM `failed` flag, fibre max-principal
-   criterion, EHM elastic), prange over elements through a plain (non-inline) call;
-4. deletion at that step of every element whose flag is set (`erosion.erode`), its stored
-   elastic + hourglass energy booked as eroded; cohesive elements attached to it fail by
-   connectivity (the paper's VUSDFLD) and their stored energy is booked as eroded too; nodes
-   left without a live element are frozen (v = 0, kinetic energy booked as eroded) and leave
-   contact (`active = 0`);
+   criterion, EHM elastic) through a plain (non-inline) call — 2 and 3 in one parallel pass
+   over the elements (`element_update`);
+4. deletion at that step of every element whose flag is set, its stored elastic + hourglass
+   energy booked as eroded; cohesive elements attached to it fail by connectivity (the
+   paper's VUSDFLD) and their stored energy is booked as eroded too; nodes left without a
+   live element are frozen (v = 0, kinetic energy booked as eroded) and leave contact
+   (`active = 0`);
 5. forces, each kind into its own nodal array so that its work is its own energy term:
-   stress (`element_forces` with the stress, no hourglass), hourglass (stiffness FB form +
-   optional viscous, no stress), bulk viscosity (Abaqus' linear + quadratic pressure q),
-   cohesive (`cohesive.cohesive_forces`); gathered per node (race-free, fixed order) and
+   stress, hourglass (stiffness FB form + optional viscous), bulk viscosity (Abaqus' linear
+   + quadratic pressure q) in one pass over the elements (`internal_forces`), cohesive
+   (`cohesive.cohesive_forces`); gathered per node (race-free, fixed order, `gather4`) and
    tie-gathered onto the masters; f −= Σ (fe is the internal force);
 6. energies: the work of each force kind over the step, ½dt (f_n + f_{n+1})·v_{n+½} — the
    exact discrete work of velocity Verlet — cumulative in `wacc`; internal = stress work −
    eroded elastic part, hourglass = hourglass work − eroded hourglass part, cohesive =
    cohesive work − eroded cohesive part, viscous = bulk-viscosity work;
 7. stable step for the physical masses: min over live elements of L/c (L = A/ℓ_max; with
-   bulk viscosity × (√(1 + ξ²) − ξ), Abaqus' form) combined with the cohesive twin-pair nodal limit √(2m/k) as 1/dt² = 1/dt_e² + 1/dt_c².
+   bulk viscosity × (√(1 + ξ²) − ξ), Abaqus' form) combined with the cohesive twin-pair
+   nodal limit √(2m/k) as 1/dt² = 1/dt_e² + 1/dt_c².
 
-All SI, per unit width (N/m, J/m). Every global sum is a serial loop in element/node order:
-the histories are the same for any thread count.
+All SI, per unit width (N/m, J/m). Passes over elements and nodes run in parallel over fixed
+blocks of BLOCK rows; every global sum adds the blocks' partial sums in block order, so the
+histories are the same for any thread count. Few parallel regions per step (six here, three
+in the engine) and no serial pass over the worker's half of the data: on two cores each
+region start costs ≈ 20 µs with passive OpenMP workers, and a serial pass over arrays
+written by the other core pays for every cache line it pulls across (docs/performance.md
+"FEM cutting step on two threads").
 """
 
 from __future__ import annotations
@@ -41,8 +48,8 @@ from cfrpcut.engine.layout import (I_STARTED, I_STEP, P_KT_RATIO, P_PEN_C, O_COH
 from cfrpcut.fem.cohesive import cohesive_energy, cohesive_forces
 from cfrpcut.fem.cohesive_mesh import fail_by_connectivity
 from cfrpcut.fem.erosion import live_nodes
-from cfrpcut.fem.quad import (characteristic_length, deformation_gradient, element_geometry,
-                              quad_force, store_quad_force)
+from cfrpcut.fem.quad import (centre_F, char_length, characteristic_length, element_geometry,
+                              mean_derivatives, node_sum, quad_force, store_quad_force)
 from cfrpcut.fem.tie import tie_gather, tie_interpolate
 from cfrpcut.materials.ehm import ehm_update_plane
 from cfrpcut.materials.fibre import fibre_elastic_energy, fibre_update_plane
@@ -56,7 +63,7 @@ P_HAS_BULK = 3         # 1: bulk viscosity on
 NPRM = 4
 
 # wacc (float64, cumulative J/m)
-W_STRESS = 0
+W_STRESS = 0          # W_STRESS..W_COH: the four force kinds, in the order of power4's columns
 W_HG = 1
 W_BULK = 2
 W_COH = 3
@@ -90,11 +97,29 @@ DATA_FIELDS = (
     "t_slaves", "t_masters", "t_weights", "t_mptr", "t_mnodes", "t_mslave", "t_mweight",
     "props_fibre", "props_matrix", "props_ehm",
     "f_s", "f_h", "f_q", "f_c", "node_live", "was_live",
-    "prm", "wacc", "ist", "r_old", "fe_s", "r_el", "w_el", "wp_el", "frozen_now",
+    "prm", "wacc", "ist", "r_old", "fe_s", "r_el", "w_el", "wp_el", "frozen_now", "w_dmg_el",
 )
 
 _I_FROZEN_NOW = DATA_FIELDS.index("frozen_now")
 _I_WACC = DATA_FIELDS.index("wacc")
+
+# rows (elements, nodes) per partial sum of a parallel pass: fixed, so that every global sum
+# is added in the same order for any thread count (the blocks in order, each block in order)
+BLOCK = 512
+
+
+@njit(cache=True)
+def nblocks(n):
+    return (n + BLOCK - 1) // BLOCK
+
+
+@njit(cache=True)
+def sum_blocks(part, k):
+    """Σ over the blocks, in order, of column k of a pass's partial sums."""
+    s = 0.0
+    for blk in range(part.shape[0]):
+        s += part[blk, k]
+    return s
 
 
 @njit(cache=True)
@@ -115,23 +140,67 @@ def _element_material(ph, F_old, F, shat, mstate, fstate, pf, pm, pe, stress):
 
 
 @njit(cache=True, parallel=True)
-def material_update(alive, F_old, F, shat, mstate, fstate, phase, pf, pm, pe, stress, area,
-                    failed, w_pl, w_dmg, bad):
-    """Stress of every live element (independent per element: prange without races).
-    failed (m,) bool: the kernel's criterion (or an inverted element); w_pl, w_dmg (m,) J/m."""
-    for e in prange(F.shape[0]):
-        if alive[e] <= 0.0:
-            failed[e] = False
-            w_pl[e] = 0.0
-            w_dmg[e] = 0.0
-            bad[e] = 0.0
-            continue
-        ok, fl, dwp, dwd = _element_material(phase[e], F_old[e], F[e], shat[e], mstate[e],
-                                             fstate[e], pf, pm, pe, stress[e])
-        failed[e] = fl or (not ok)
-        bad[e] = 0.0 if ok else 1.0
-        w_pl[e] = dwp * area[e]
-        w_dmg[e] = dwd * area[e]
+def element_update(x, v, quads, b0, b, area, lchar, F_old, F, fe_s, dt, w_el, alive, phase,
+                   shat, mstate, fstate, pf, pm, pe, stress, failed, w_pl, w_dmg, bad, wp_el,
+                   part):
+    """Steps 2–3 of every element in one pass, at the new positions x with the half-step
+    velocities v, in parallel over blocks of BLOCK elements (independent per element: no
+    races):
+
+    * the first half of its stress work, ½dt Σ_a fe_s[e, a]·v_a with last step's forces, into
+      w_el;
+    * the current mean derivatives b and area (`quad.mean_derivatives`) and the
+      characteristic length lchar (`quad.char_length`, for the stable step);
+    * F_old ← F, F from the reference b⁰ (`quad.centre_F`);
+    * the stress of a live element from its phase's shared kernel: failed (m,) its criterion
+      (or an inverted element), bad (m,) 1 where the kernel returned ok = False, w_pl, w_dmg
+      (m,) the plastic and damage dissipation of this step [J/m], also added to wp_el;
+    * per block (part (nblocks(m), 4)): Σ w_pl, Σ w_dmg, the number of bad and of failed live
+      elements (`sum_blocks` adds the blocks in order: the same sums for any thread count)."""
+    m = quads.shape[0]
+    for blk in prange(part.shape[0]):
+        s_pl = 0.0
+        s_dmg = 0.0
+        n_bad = 0
+        n_fail = 0
+        for e in range(blk * BLOCK, min(m, (blk + 1) * BLOCK)):
+            n0, n1, n2, n3 = quads[e, 0], quads[e, 1], quads[e, 2], quads[e, 3]
+            r = 0.0
+            for a in range(4):
+                i = quads[e, a]
+                r += fe_s[e, a, 0] * v[i, 0] + fe_s[e, a, 1] * v[i, 1]
+            w_el[e] += 0.5 * dt * r
+            x0, y0, x1, y1 = x[n0, 0], x[n0, 1], x[n1, 0], x[n1, 1]
+            x2, y2, x3, y3 = x[n2, 0], x[n2, 1], x[n3, 0], x[n3, 1]
+            area[e] = mean_derivatives(x0, y0, x1, y1, x2, y2, x3, y3, b[e])
+            lchar[e] = char_length(x0, y0, x1, y1, x2, y2, x3, y3)
+            for i in range(2):
+                for j in range(2):
+                    F_old[e, i, j] = F[e, i, j]
+            F[e, 0, 0], F[e, 0, 1], F[e, 1, 0], F[e, 1, 1] = centre_F(x, quads, b0, e)
+            if alive[e] <= 0.0:
+                failed[e] = False
+                w_pl[e] = 0.0
+                w_dmg[e] = 0.0
+                bad[e] = 0.0
+            else:
+                ok, fl, dwp, dwd = _element_material(phase[e], F_old[e], F[e], shat[e], mstate[e],
+                                                     fstate[e], pf, pm, pe, stress[e])
+                failed[e] = fl or (not ok)
+                bad[e] = 0.0 if ok else 1.0
+                w_pl[e] = dwp * area[e]
+                w_dmg[e] = dwd * area[e]
+                if not ok:
+                    n_bad += 1
+                if failed[e]:
+                    n_fail += 1
+            wp_el[e] += w_pl[e] + w_dmg[e]
+            s_pl += w_pl[e]
+            s_dmg += w_dmg[e]
+        part[blk, 0] = s_pl
+        part[blk, 1] = s_dmg
+        part[blk, 2] = n_bad
+        part[blk, 3] = n_fail
 
 
 @njit(cache=True)
@@ -166,56 +235,71 @@ def bulk_pressure(ev, area, area0, rho0, c, b1, b2):
 
 @njit(cache=True, parallel=True)
 def internal_forces(x, v, quads, b, stress, gamma0, k_hg, c_hgv, alive, area, area0, rho0, c_el,
-                    b1, b2, bulk, fe_s, fe_h, fe_q, e_hg, p_hgv, r_el, ev):
+                    b1, b2, bulk, fe_s, fe_h, fe_q, e_hg, p_hgv, r_el, ev, dt, w_el, lchar, part):
     """The three internal-force kinds of every element in one pass (fem.quad.quad_force each):
-    fe_s the stress forces and r_el their power Σ_a fe_s·v_a (the element's stress work rate),
-    fe_h the hourglass forces with e_hg, p_hgv, fe_q the bulk viscosity's (when bulk; its
-    pressure from ε̇v = Σ_a v_a·b_a, the current mean derivatives b of element_geometry; ε̇v
-    into ev for the stable step). Kept apart so that each kind has its own work; a deleted
-    element gives zeros."""
-    for e in prange(quads.shape[0]):
-        off = alive[e]
-        n0, n1, n2, n3 = quads[e, 0], quads[e, 1], quads[e, 2], quads[e, 3]
-        if off <= 0.0:
-            for a in range(4):
-                for c in range(2):
-                    fe_s[e, a, c] = 0.0
-                    fe_h[e, a, c] = 0.0
-                    fe_q[e, a, c] = 0.0
-            e_hg[e] = 0.0
-            p_hgv[e] = 0.0
-            r_el[e] = 0.0
-            ev[e] = 0.0
-            continue
-        fs = quad_force(x, v, n0, n1, n2, n3, stress[e, 0] * off, stress[e, 1] * off,
-                        stress[e, 3] * off, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-        store_quad_force(fe_s, e, fs)
-        r_el[e] = (fs[0] * v[n0, 0] + fs[1] * v[n0, 1] + fs[2] * v[n1, 0] + fs[3] * v[n1, 1]
-                   + fs[4] * v[n2, 0] + fs[5] * v[n2, 1] + fs[6] * v[n3, 0] + fs[7] * v[n3, 1])
-        fh = quad_force(x, v, n0, n1, n2, n3, 0.0, 0.0, 0.0, gamma0[e, 0], gamma0[e, 1],
-                        gamma0[e, 2], gamma0[e, 3], k_hg[e] * off, c_hgv[e] * off)
-        store_quad_force(fe_h, e, fh)
-        e_hg[e] = fh[8]
-        p_hgv[e] = fh[9]
-        if bulk:
-            dv = 0.0
-            for a in range(4):
-                dv += v[quads[e, a], 0] * b[e, a, 0] + v[quads[e, a], 1] * b[e, a, 1]
-            ev[e] = dv
-            sq = -bulk_pressure(dv, area[e], area0[e], rho0[e], c_el[e], b1, b2) * off
-            store_quad_force(fe_q, e, quad_force(x, v, n0, n1, n2, n3, sq, sq, 0.0, 0.0, 0.0,
-                                                 0.0, 0.0, 0.0, 0.0))
-        else:
-            ev[e] = 0.0
-            for a in range(4):
-                fe_q[e, a, 0] = 0.0
-                fe_q[e, a, 1] = 0.0
+    fe_s the stress forces and r_el their power Σ_a fe_s·v_a (the element's stress work rate,
+    ½dt of it added to w_el: the second half of its stress work), fe_h the hourglass forces
+    with e_hg, p_hgv, fe_q the bulk viscosity's (when bulk; its pressure from ε̇v = Σ_a v_a·b_a,
+    the current mean derivatives b of element_update; ε̇v into ev). Kept apart so that each
+    kind has its own work; a deleted element gives zeros. In parallel over blocks of BLOCK
+    elements; part (nblocks(m), 1): the least stable step for the physical masses of the live
+    elements of each block, lchar/c (× (√(1 + ξ²) − ξ) with bulk viscosity, Abaqus' form,
+    ξ = b1 − b2² (L/c) min(0, ε̇v)); inf for a block without one."""
+    m = quads.shape[0]
+    for blk in prange(part.shape[0]):
+        dmin = np.inf
+        for e in range(blk * BLOCK, min(m, (blk + 1) * BLOCK)):
+            off = alive[e]
+            n0, n1, n2, n3 = quads[e, 0], quads[e, 1], quads[e, 2], quads[e, 3]
+            if off <= 0.0:
+                for a in range(4):
+                    for c in range(2):
+                        fe_s[e, a, c] = 0.0
+                        fe_h[e, a, c] = 0.0
+                        fe_q[e, a, c] = 0.0
+                e_hg[e] = 0.0
+                p_hgv[e] = 0.0
+                r_el[e] = 0.0
+                ev[e] = 0.0
+                continue
+            fs = quad_force(x, v, n0, n1, n2, n3, stress[e, 0] * off, stress[e, 1] * off,
+                            stress[e, 3] * off, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+            store_quad_force(fe_s, e, fs)
+            r_el[e] = (fs[0] * v[n0, 0] + fs[1] * v[n0, 1] + fs[2] * v[n1, 0] + fs[3] * v[n1, 1]
+                       + fs[4] * v[n2, 0] + fs[5] * v[n2, 1] + fs[6] * v[n3, 0] + fs[7] * v[n3, 1])
+            fh = quad_force(x, v, n0, n1, n2, n3, 0.0, 0.0, 0.0, gamma0[e, 0], gamma0[e, 1],
+                            gamma0[e, 2], gamma0[e, 3], k_hg[e] * off, c_hgv[e] * off)
+            store_quad_force(fe_h, e, fh)
+            e_hg[e] = fh[8]
+            p_hgv[e] = fh[9]
+            if bulk:
+                dv = 0.0
+                for a in range(4):
+                    dv += v[quads[e, a], 0] * b[e, a, 0] + v[quads[e, a], 1] * b[e, a, 1]
+                ev[e] = dv
+                sq = -bulk_pressure(dv, area[e], area0[e], rho0[e], c_el[e], b1, b2) * off
+                store_quad_force(fe_q, e, quad_force(x, v, n0, n1, n2, n3, sq, sq, 0.0, 0.0, 0.0,
+                                                     0.0, 0.0, 0.0, 0.0))
+            else:
+                ev[e] = 0.0
+                for a in range(4):
+                    fe_q[e, a, 0] = 0.0
+                    fe_q[e, a, 1] = 0.0
+            w_el[e] += 0.5 * dt * r_el[e]
+            d = lchar[e] / c_el[e]
+            if bulk:
+                xi = b1 - b2 ** 2 * d * min(0.0, ev[e])
+                d *= math.sqrt(1.0 + xi * xi) - xi
+            if d < dmin:
+                dmin = d
+        part[blk, 0] = dmin
 
 
 @njit(cache=True, parallel=True)
-def gather3(fa, fb, fc, ptr, elem, corner, oa, ob, oc):
-    """o (n, 2) = Σ over incident entries of f[e, corner, :] for three element arrays at once
-    (per node, fixed order: thread-independent)."""
+def gather4(fa, fb, fc, ptr, elem, corner, fk, kptr, kelem, kcorner, oa, ob, oc, ok):
+    """o (n, 2) = Σ over incident entries of f[e, corner, :], per node in the fixed order of its
+    incidence (thread-independent): the three element arrays fa, fb, fc (incidence ptr, elem,
+    corner) into oa, ob, oc and the cohesive one fk (kptr, kelem, kcorner) into ok."""
     for i in prange(oa.shape[0]):
         ax = ay = bx = by = cx = cy = 0.0
         for k in range(ptr[i], ptr[i + 1]):
@@ -233,48 +317,55 @@ def gather3(fa, fb, fc, ptr, elem, corner, oa, ob, oc):
         ob[i, 1] = by
         oc[i, 0] = cx
         oc[i, 1] = cy
+        ok[i, 0], ok[i, 1] = node_sum(fk, kptr, kelem, kcorner, i)
 
 
-@njit(cache=True, parallel=True)
-def gather_into(fe, ptr, elem, corner, out):
-    """out (n, 2) = Σ over incident entries of fe[e, corner, :] (per node, fixed order)."""
-    for i in prange(out.shape[0]):
-        sx = 0.0
-        sy = 0.0
-        for k in range(ptr[i], ptr[i + 1]):
-            sx += fe[elem[k], corner[k], 0]
-            sy += fe[elem[k], corner[k], 1]
-        out[i, 0] = sx
-        out[i, 1] = sy
-
-
-@njit(cache=True, parallel=True)
-def element_power(fe, quads, v, r):
-    """r (m,) = Σ_a fe[e, a]·v[node a]: the power of each element's internal forces (W/m)."""
-    for e in prange(quads.shape[0]):
-        s = 0.0
-        for a in range(4):
-            i = quads[e, a]
-            s += fe[e, a, 0] * v[i, 0] + fe[e, a, 1] * v[i, 1]
-        r[e] = s
-
-
-@njit(cache=True)
-def _dot4(fs, fh, fq, fc, v, r):
-    """r[k] = Σ_i f_k[i]·v[i] for the four force kinds (serial: thread-independent)."""
+@njit(cache=True, inline="always")
+def _power_rows(fs, fh, fq, fc, v, lo, hi):
+    """Σ_i f_k[i]·v[i] over rows lo..hi-1 for the four force kinds, in row order."""
     r0 = 0.0
     r1 = 0.0
     r2 = 0.0
     r3 = 0.0
-    for i in range(v.shape[0]):
+    for i in range(lo, hi):
         r0 += fs[i, 0] * v[i, 0] + fs[i, 1] * v[i, 1]
         r1 += fh[i, 0] * v[i, 0] + fh[i, 1] * v[i, 1]
         r2 += fq[i, 0] * v[i, 0] + fq[i, 1] * v[i, 1]
         r3 += fc[i, 0] * v[i, 0] + fc[i, 1] * v[i, 1]
-    r[0] = r0
-    r[1] = r1
-    r[2] = r2
-    r[3] = r3
+    return r0, r1, r2, r3
+
+
+@njit(cache=True, parallel=True)
+def power4(fs, fh, fq, fc, v, part):
+    """part (nblocks(n), 4): per block of BLOCK nodes, the power Σ_i f_k[i]·v[i] of the four
+    force kinds (stress, hourglass, bulk viscosity, cohesive)."""
+    n = v.shape[0]
+    for blk in prange(part.shape[0]):
+        r = _power_rows(fs, fh, fq, fc, v, blk * BLOCK, min(n, (blk + 1) * BLOCK))
+        for k in range(4):
+            part[blk, k] = r[k]
+
+
+@njit(cache=True, parallel=True)
+def apply_forces(f, fs, fh, fq, fc, v, node_live, active, part):
+    """The node pass that ends the step, per block of BLOCK nodes: f −= the four internal
+    force kinds; part (nblocks(n), 4) their power with v (as `power4`); then the nodes without
+    a live element are stopped and leave contact (v = 0, active = 0)."""
+    n = v.shape[0]
+    for blk in prange(part.shape[0]):
+        lo = blk * BLOCK
+        hi = min(n, (blk + 1) * BLOCK)
+        for i in range(lo, hi):
+            f[i, 0] -= fs[i, 0] + fh[i, 0] + fq[i, 0] + fc[i, 0]
+            f[i, 1] -= fs[i, 1] + fh[i, 1] + fq[i, 1] + fc[i, 1]
+        r = _power_rows(fs, fh, fq, fc, v, lo, hi)
+        for k in range(4):
+            part[blk, k] = r[k]
+        for i in range(lo, hi):
+            if not node_live[i]:
+                active[i] = 0
+                v[i, 0] = 0.0
+                v[i, 1] = 0.0
 
 
 @njit(cache=True)
@@ -289,7 +380,7 @@ def fem_rhs(x, v, f, active, step, t, dt, out, data):
      cptr, cinc_e, cinc_c,
      t_slaves, t_masters, t_weights, t_mptr, t_mnodes, t_mslave, t_mweight,
      pf, pm, pe, f_s, f_h, f_q, f_c, node_live, was_live,
-     prm, wacc, ist, r_old, fe_s, r_el, w_el, wp_el, frozen_now) = data
+     prm, wacc, ist, r_old, fe_s, r_el, w_el, wp_el, frozen_now, w_dmg_el) = data
     n = x.shape[0]
     m = quads.shape[0]
     # 1. tie: slaves follow the master face (positions at n+1, half-step velocities)
@@ -297,29 +388,21 @@ def fem_rhs(x, v, f, active, step, t, dt, out, data):
         tie_interpolate(x, t_slaves, t_masters, t_weights)
         tie_interpolate(v, t_slaves, t_masters, t_weights)
     # work of last step's forces on this step's motion (first half of the trapezoid)
-    _dot4(f_s, f_h, f_q, f_c, v, r_old)
-    if dt > 0.0:                       # per element: first half of its stress work
-        element_power(fe_s, quads, v, r_el)
-        for e in range(m):
-            w_el[e] += 0.5 * dt * r_el[e]
-    # 2.-3. kinematics and material
-    element_geometry(x, quads, b, area)
+    part_p = np.empty((nblocks(n), 4))
+    power4(f_s, f_h, f_q, f_c, v, part_p)
+    for k in range(4):
+        r_old[k] = sum_blocks(part_p, k)
     if dt > 0.0:
-        F_old[:, :, :] = F
-        deformation_gradient(x, quads, b0, F)
-        material_update(alive, F_old, F, shat, mstate, fstate, phase, pf, pm, pe, stress, area,
-                        failed, edens, lchar, e_dummy)     # edens, lchar, e_dummy: scratch here
-        for e in range(m):                                  # serial sums
-            wacc[W_PLASTIC] += edens[e]
-            wacc[W_DAMAGE] += lchar[e]
-            wp_el[e] += edens[e] + lchar[e]
-            if e_dummy[e] > 0.0:
-                ist[I_BAD] += 1
+        # 2.-3. kinematics and material, with the first half of each element's stress work
+        part = np.empty((nblocks(m), 4))
+        element_update(x, v, quads, b0, b, area, lchar, F_old, F, fe_s, dt, w_el, alive, phase,
+                       shat, mstate, fstate, pf, pm, pe, stress, failed, edens, w_dmg_el,
+                       e_dummy, wp_el, part)           # edens, w_dmg_el, e_dummy: scratch
+        wacc[W_PLASTIC] += sum_blocks(part, 0)
+        wacc[W_DAMAGE] += sum_blocks(part, 1)
+        ist[I_BAD] += int(sum_blocks(part, 2))
+        count = int(sum_blocks(part, 3))
         # 4. deletion at this step
-        count = 0
-        for e in range(m):
-            if alive[e] > 0.0 and failed[e]:
-                count += 1
         if count > 0:
             for e in range(m):
                 if alive[e] > 0.0 and failed[e]:
@@ -352,14 +435,14 @@ def fem_rhs(x, v, f, active, step, t, dt, out, data):
                     frozen_now[i] = 1
                     wacc[W_ER_KE] += 0.5 * m_phys[i] * (v[i, 0] * v[i, 0] + v[i, 1] * v[i, 1])
                     ist[I_FROZEN] += 1
-    # 5. forces by kind
+    else:
+        element_geometry(x, quads, b, area)
+        characteristic_length(x, quads, lchar)
+    # 5. forces by kind, with the second half of each element's stress work and its stable step
+    part_dt = np.empty((nblocks(m), 1))
     internal_forces(x, v, quads, b, stress, gamma0, k_hg, c_hgv, alive, area, area0, rho0, c_el,
                     prm[P_BULK_Q1], prm[P_BULK_Q2], prm[P_HAS_BULK] > 0.0, fe_s, fe, fe_q, e_hg,
-                    p_hgv, r_el, ev)
-    gather3(fe_s, fe, fe_q, ptr, inc_e, inc_c, f_s, f_h, f_q)
-    if dt > 0.0:                       # per element: second half of its stress work
-        for e in range(m):
-            w_el[e] += 0.5 * dt * r_el[e]
+                    p_hgv, r_el, ev, dt, w_el, lchar, part_dt)
     if cnodes.shape[0] > 0:
         # a cohesive element fully damaged at both points (SDEG = 1, last step's update) is
         # removed, as Abaqus does by default for cohesive elements (element deletion at
@@ -379,35 +462,23 @@ def fem_rhs(x, v, f, active, step, t, dt, out, data):
                     calive[c] = 0.0
             ist[I_COH_FULLY_DAMAGED] += nfull
         cohesive_forces(x, cnodes, cstate, cprops, calive, fc, ctrac, cdw)
-        gather_into(fc, cptr, cinc_e, cinc_c, f_c)
         if dt > 0.0:
             for c in range(cnodes.shape[0]):
                 wacc[W_DAMAGE] += cdw[c]
+    gather4(fe_s, fe, fe_q, ptr, inc_e, inc_c, fc, cptr, cinc_e, cinc_c, f_s, f_h, f_q, f_c)
     if t_slaves.shape[0] > 0:
         tie_gather(f_s, t_slaves, t_mptr, t_mnodes, t_mslave, t_mweight)
         tie_gather(f_h, t_slaves, t_mptr, t_mnodes, t_mslave, t_mweight)
         tie_gather(f_q, t_slaves, t_mptr, t_mnodes, t_mslave, t_mweight)
         tie_gather(f_c, t_slaves, t_mptr, t_mnodes, t_mslave, t_mweight)
-    for i in range(n):
-        f[i, 0] -= f_s[i, 0] + f_h[i, 0] + f_q[i, 0] + f_c[i, 0]
-        f[i, 1] -= f_s[i, 1] + f_h[i, 1] + f_q[i, 1] + f_c[i, 1]
-    # 6. energies (second half of the trapezoid, with this step's forces)
+    # f −= the internal forces; 6. energies (second half of the trapezoid, with this step's
+    # forces); frozen nodes: no element left, out of contact, at rest (their KE is booked above)
+    apply_forces(f, f_s, f_h, f_q, f_c, v, node_live, active, part_p)
     if dt > 0.0:
-        r0 = r_old[0]
-        r1 = r_old[1]
-        r2 = r_old[2]
-        r3 = r_old[3]
-        _dot4(f_s, f_h, f_q, f_c, v, r_old)
-        wacc[W_STRESS] += 0.5 * dt * (r0 + r_old[0])
-        wacc[W_HG] += 0.5 * dt * (r1 + r_old[1])
-        wacc[W_BULK] += 0.5 * dt * (r2 + r_old[2])
-        wacc[W_COH] += 0.5 * dt * (r3 + r_old[3])
-    # frozen nodes: no element left, out of contact, at rest (their KE is booked above)
-    for i in range(n):
-        if not node_live[i]:
-            active[i] = 0
-            v[i, 0] = 0.0
-            v[i, 1] = 0.0
+        for k in range(4):
+            r = sum_blocks(part_p, k)
+            wacc[W_STRESS + k] += 0.5 * dt * (r_old[k] + r)
+            r_old[k] = r
     out[O_INTERNAL] = wacc[W_STRESS] - wacc[W_ER_ELASTIC]
     out[O_HOURGLASS] = wacc[W_HG] - wacc[W_ER_HG]
     out[O_VISCOUS] = wacc[W_BULK]
@@ -417,19 +488,10 @@ def fem_rhs(x, v, f, active, step, t, dt, out, data):
     out[O_PLASTIC] = wacc[W_PLASTIC]
     out[O_DAMAGE] = wacc[W_DAMAGE]
     # 7. stable step for the physical masses
-    characteristic_length(x, quads, lchar)
     dte = np.inf
-    has_bulk = prm[P_HAS_BULK] > 0.0
-    for e in range(m):
-        if alive[e] > 0.0:
-            d = lchar[e] / c_el[e]
-            if has_bulk:
-                # Abaqus' element step with bulk viscosity: (L/c)(√(1 + ξ²) − ξ),
-                # ξ = b1 − b2² (L/c) min(0, ε̇v)
-                xi = prm[P_BULK_Q1] - prm[P_BULK_Q2] ** 2 * d * min(0.0, ev[e])
-                d *= math.sqrt(1.0 + xi * xi) - xi
-            if d < dte:
-                dte = d
+    for blk in range(part_dt.shape[0]):
+        if part_dt[blk, 0] < dte:
+            dte = part_dt[blk, 0]
     dtc = prm[P_DT_COH]
     dts = 1.0 / math.sqrt(1.0 / (dte * dte) + 1.0 / (dtc * dtc)) if dtc < np.inf else dte
     if dts < out[O_DT]:

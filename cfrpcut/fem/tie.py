@@ -14,7 +14,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 
 @dataclass
@@ -71,30 +71,34 @@ def build_tie(nodes, slave_ids, master_edges, tol=1e-9) -> Tie:
     return tie_of(slave_ids, masters, weights)
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def tie_gather(values, slaves, m_ptr, m_nodes, m_entry_slave, m_entry_weight):
-    """values[master] += Σ w · values[slave] (per master node, race-free), then values[slaves] = 0.
+    """values[master] += Σ w · values[slave] (per master node, in the fixed order of its
+    entries), then values[slaves] = 0.
 
-    values: (n, k) — nodal forces (k = 2) or masses as (n, 1).
+    values: (n, k) — nodal forces (k = 2) or masses as (n, 1). Serial, as `tie_interpolate`:
+    the tie is a boundary of a few hundred nodes, less work than starting a parallel region
+    (≈ 20 µs each with passive OpenMP workers, docs/performance.md).
     """
     k = values.shape[1]
-    for i in prange(m_nodes.shape[0]):
+    for i in range(m_nodes.shape[0]):
         node = m_nodes[i]
         for c in range(k):
             s = 0.0
             for e in range(m_ptr[i], m_ptr[i + 1]):
                 s += m_entry_weight[e] * values[slaves[m_entry_slave[e]], c]
             values[node, c] += s
-    for j in prange(slaves.shape[0]):
+    for j in range(slaves.shape[0]):
         for c in range(k):
             values[slaves[j], c] = 0.0
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def tie_interpolate(values, slaves, masters, weights):
-    """values[slave] = w0 · values[m0] + w1 · values[m1] (positions or velocities)."""
+    """values[slave] = w0 · values[m0] + w1 · values[m1] (positions or velocities); serial
+    (see `tie_gather`)."""
     k = values.shape[1]
-    for j in prange(slaves.shape[0]):
+    for j in range(slaves.shape[0]):
         for c in range(k):
             values[slaves[j], c] = (weights[j, 0] * values[masters[j, 0], c]
                                     + weights[j, 1] * values[masters[j, 1], c])
