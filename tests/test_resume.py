@@ -182,6 +182,27 @@ def test_resume_without_checkpoint_starts_at_step_zero(tmp_path):
     assert (tmp_path / f"{NAME}.h5").exists()
 
 
+@pytest.mark.solver
+def test_a_run_that_compiles_its_kernels_equals_one_that_loads_them(tmp_path):
+    """The 12 µm quickstart on two threads, first with an empty Numba cache (the run compiles
+    every kernel and fills the cache), then again on that cache: the same result, bit for bit.
+    With fused multiply–adds allowed (`contract` in the kernels' fast-math flags,
+    cfrpcut.numerics) the two parted at round-off at step 3506 of 7512 and then diverged."""
+    cache = tmp_path / "numba-cache"
+    results = []
+    for name in ("compiled", "cached"):
+        out = tmp_path / name
+        cmd = [sys.executable, "-m", "cfrpcut.cli", "run", str(CONFIG), "--out", str(out),
+               "--set", "cut.length_um=12", "--set", "output.n_frames=3",
+               "--set", "runtime.progress=false"]
+        r = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, timeout=TIMEOUT_S,
+                           env=_env(NUMBA_CACHE_DIR=str(cache), NUMBA_NUM_THREADS="2"))
+        assert r.returncode == 0, r.stderr
+        results.append(out / f"{NAME}.h5")
+    assert any(cache.rglob("*.nbi"))  # the second run had a cache to load
+    _assert_same_result(*results)
+
+
 def test_run_case_resume_keyword_and_progress(reference, killed, tmp_path, capsys):
     """The library path a campaign uses: run_case(..., resume=True, progress=cb)."""
     from cfrpcut.config import load_case

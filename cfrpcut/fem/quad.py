@@ -42,7 +42,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-_FM = {"nsz", "arcp", "contract", "afn", "reassoc"}
+from cfrpcut.numerics import FASTMATH
 
 HOURGLASS_BASE = (1.0, -1.0, 1.0, -1.0)
 
@@ -140,7 +140,7 @@ def velocity_gradient(v, quads, b, L):
                 L[e, i, j] = s
 
 
-@njit(cache=True, inline="always", fastmath=_FM)
+@njit(cache=True, inline="always", fastmath=FASTMATH)
 def quad_force(x, v, n0, n1, n2, n3, sxx, syy, sxy, g0, g1, g2, g3, k, cv):
     """Internal force of one quad on its nodes n0..n3 at x, v (the body of element_forces):
     f_a = A b_a·σ (σ = sxx, syy, sxy, already scaled by the element's multiplier) plus the FB
@@ -224,7 +224,7 @@ def store_quad_force(fe, e, f):
     fe[e, 3, 1] = f[7]
 
 
-@njit(cache=True, parallel=True, fastmath=_FM)
+@njit(cache=True, parallel=True, fastmath=FASTMATH)
 def element_forces(x, v, quads, stress, gamma0, k_hg, c_hgv, alive, fe, e_hg, p_hgv):
     """Internal nodal forces per element, with FB hourglass control.
 

@@ -18,9 +18,8 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from cfrpcut.numerics import FASTMATH
 from cfrpcut.sph.kernels import kernel_w, kernel_wf
-
-FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}
 
 # Voigt positions of the in-plane components
 SXX = 0

@@ -23,9 +23,8 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from cfrpcut.numerics import FASTMATH
 from cfrpcut.sph.kernels import kernel_f, kernel_w
-
-FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}
 
 #: default eigenvalue floor of the correction matrix B (dimensionless; B = I in the interior)
 LAMBDA_FLOOR = 0.1
