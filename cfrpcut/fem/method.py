@@ -202,9 +202,9 @@ def method_arrays(cm, tz, props: dict, densities: dict, shear: dict, *, kappa_s:
         k_hg=qm.k_hg, c_hgv=qm.c_hgv, alive=alive.copy(), phase=phase,
         F=eye.copy(), F_old=eye.copy(), stress=np.zeros((m, 6)), shat=np.zeros((m, 6)),
         mstate=np.zeros((m, P.MAT_NSTATE)), fstate=np.zeros((m, P.ORTHO_NSTATE)),
-        failed=np.zeros(m, np.bool_), edens=np.zeros(m),
+        failed=np.zeros(m, np.bool_),
         b=qm.b0.copy(), area=qm.area0.copy(), ev=np.zeros(m), fe=np.zeros((m, 4, 2)), fe_q=np.zeros((m, 4, 2)),
-        e_hg=np.zeros(m), p_hgv=np.zeros(m), e_dummy=np.zeros(m),
+        e_hg=np.zeros(m), p_hgv=np.zeros(m),
         rho0=rho, c_el=c_el, lchar=np.zeros(m),
         ptr=qm.ptr, inc_e=qm.inc_elem, inc_c=qm.inc_corner,
         cnodes=np.ascontiguousarray(cm.cohesive_nodes, np.int64),
@@ -222,8 +222,8 @@ def method_arrays(cm, tz, props: dict, densities: dict, shear: dict, *, kappa_s:
         f_s=np.zeros((n, 2)), f_h=np.zeros((n, 2)), f_q=np.zeros((n, 2)), f_c=np.zeros((n, 2)),
         node_live=node_live, was_live=node_live.copy(),
         prm=prm, wacc=np.zeros(S.NWACC), ist=np.zeros(S.NIST, np.int64), r_old=np.zeros(4),
-        fe_s=np.zeros((m, 4, 2)), r_el=np.zeros(m), w_el=np.zeros(m), wp_el=np.zeros(m),
-        frozen_now=np.zeros(n, np.uint8), w_dmg_el=np.zeros(m),
+        fe_s=np.zeros((m, 4, 2)), w_el=np.zeros(m), wp_el=np.zeros(m),
+        frozen_now=np.zeros(n, np.uint8),
     )
     assert tuple(d) == S.DATA_FIELDS
     return d, mass

@@ -88,16 +88,16 @@ NIST = 6
 
 DATA_FIELDS = (
     "m_phys", "quads", "b0", "area0", "gamma0", "k_hg", "c_hgv", "alive", "phase",
-    "F", "F_old", "stress", "shat", "mstate", "fstate", "failed", "edens",
+    "F", "F_old", "stress", "shat", "mstate", "fstate", "failed",
     "b", "area", "ev", "fe", "fe_q", "e_hg", "p_hgv",
-    "e_dummy", "rho0", "c_el", "lchar",
+    "rho0", "c_el", "lchar",
     "ptr", "inc_e", "inc_c",
     "cnodes", "cbulk", "cstate", "cprops", "calive", "calive_old", "fc", "ctrac", "cdw", "cenergy",
     "cptr", "cinc_e", "cinc_c",
     "t_slaves", "t_masters", "t_weights", "t_mptr", "t_mnodes", "t_mslave", "t_mweight",
     "props_fibre", "props_matrix", "props_ehm",
     "f_s", "f_h", "f_q", "f_c", "node_live", "was_live",
-    "prm", "wacc", "ist", "r_old", "fe_s", "r_el", "w_el", "wp_el", "frozen_now", "w_dmg_el",
+    "prm", "wacc", "ist", "r_old", "fe_s", "w_el", "wp_el", "frozen_now",
 )
 
 _I_FROZEN_NOW = DATA_FIELDS.index("frozen_now")
@@ -141,8 +141,7 @@ def _element_material(ph, F_old, F, shat, mstate, fstate, pf, pm, pe, stress):
 
 @njit(cache=True, parallel=True)
 def element_update(x, v, quads, b0, b, area, lchar, F_old, F, fe_s, dt, w_el, alive, phase,
-                   shat, mstate, fstate, pf, pm, pe, stress, failed, w_pl, w_dmg, bad, wp_el,
-                   part):
+                   shat, mstate, fstate, pf, pm, pe, stress, failed, wp_el, part):
     """Steps 2–3 of every element in one pass, at the new positions x with the half-step
     velocities v, in parallel over blocks of BLOCK elements (independent per element: no
     races):
@@ -153,10 +152,11 @@ def element_update(x, v, quads, b0, b, area, lchar, F_old, F, fe_s, dt, w_el, al
       characteristic length lchar (`quad.char_length`, for the stable step);
     * F_old ← F, F from the reference b⁰ (`quad.centre_F`);
     * the stress of a live element from its phase's shared kernel: failed (m,) its criterion
-      (or an inverted element), bad (m,) 1 where the kernel returned ok = False, w_pl, w_dmg
-      (m,) the plastic and damage dissipation of this step [J/m], also added to wp_el;
-    * per block (part (nblocks(m), 4)): Σ w_pl, Σ w_dmg, the number of bad and of failed live
-      elements (`sum_blocks` adds the blocks in order: the same sums for any thread count)."""
+      (or an inverted element); its plastic and damage dissipation of this step [J/m] added
+      to wp_el;
+    * per block (part (nblocks(m), 4)): Σ of the plastic and of the damage dissipation, the
+      number of elements whose kernel returned ok = False and of failed live elements
+      (`sum_blocks` adds the blocks in order: the same sums for any thread count)."""
     m = quads.shape[0]
     for blk in prange(part.shape[0]):
         s_pl = 0.0
@@ -180,23 +180,19 @@ def element_update(x, v, quads, b0, b, area, lchar, F_old, F, fe_s, dt, w_el, al
             F[e, 0, 0], F[e, 0, 1], F[e, 1, 0], F[e, 1, 1] = centre_F(x, quads, b0, e)
             if alive[e] <= 0.0:
                 failed[e] = False
-                w_pl[e] = 0.0
-                w_dmg[e] = 0.0
-                bad[e] = 0.0
-            else:
-                ok, fl, dwp, dwd = _element_material(phase[e], F_old[e], F[e], shat[e], mstate[e],
-                                                     fstate[e], pf, pm, pe, stress[e])
-                failed[e] = fl or (not ok)
-                bad[e] = 0.0 if ok else 1.0
-                w_pl[e] = dwp * area[e]
-                w_dmg[e] = dwd * area[e]
-                if not ok:
-                    n_bad += 1
-                if failed[e]:
-                    n_fail += 1
-            wp_el[e] += w_pl[e] + w_dmg[e]
-            s_pl += w_pl[e]
-            s_dmg += w_dmg[e]
+                continue
+            ok, fl, dwp, dwd = _element_material(phase[e], F_old[e], F[e], shat[e], mstate[e],
+                                                 fstate[e], pf, pm, pe, stress[e])
+            failed[e] = fl or (not ok)
+            if not ok:
+                n_bad += 1
+            if failed[e]:
+                n_fail += 1
+            w_pl = dwp * area[e]
+            w_dmg = dwd * area[e]
+            wp_el[e] += w_pl + w_dmg
+            s_pl += w_pl
+            s_dmg += w_dmg
         part[blk, 0] = s_pl
         part[blk, 1] = s_dmg
         part[blk, 2] = n_bad
@@ -235,10 +231,10 @@ def bulk_pressure(ev, area, area0, rho0, c, b1, b2):
 
 @njit(cache=True, parallel=True)
 def internal_forces(x, v, quads, b, stress, gamma0, k_hg, c_hgv, alive, area, area0, rho0, c_el,
-                    b1, b2, bulk, fe_s, fe_h, fe_q, e_hg, p_hgv, r_el, ev, dt, w_el, lchar, part):
+                    b1, b2, bulk, fe_s, fe_h, fe_q, e_hg, p_hgv, ev, dt, w_el, lchar, part):
     """The three internal-force kinds of every element in one pass (fem.quad.quad_force each):
-    fe_s the stress forces and r_el their power Σ_a fe_s·v_a (the element's stress work rate,
-    ½dt of it added to w_el: the second half of its stress work), fe_h the hourglass forces
+    fe_s the stress forces, ½dt of their power Σ_a fe_s·v_a added to w_el (the second half of
+    the element's stress work), fe_h the hourglass forces
     with e_hg, p_hgv, fe_q the bulk viscosity's (when bulk; its pressure from ε̇v = Σ_a v_a·b_a,
     the current mean derivatives b of element_update; ε̇v into ev). Kept apart so that each
     kind has its own work; a deleted element gives zeros. In parallel over blocks of BLOCK
@@ -259,13 +255,12 @@ def internal_forces(x, v, quads, b, stress, gamma0, k_hg, c_hgv, alive, area, ar
                         fe_q[e, a, c] = 0.0
                 e_hg[e] = 0.0
                 p_hgv[e] = 0.0
-                r_el[e] = 0.0
                 ev[e] = 0.0
                 continue
             fs = quad_force(x, v, n0, n1, n2, n3, stress[e, 0] * off, stress[e, 1] * off,
                             stress[e, 3] * off, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
             store_quad_force(fe_s, e, fs)
-            r_el[e] = (fs[0] * v[n0, 0] + fs[1] * v[n0, 1] + fs[2] * v[n1, 0] + fs[3] * v[n1, 1]
+            r_el = (fs[0] * v[n0, 0] + fs[1] * v[n0, 1] + fs[2] * v[n1, 0] + fs[3] * v[n1, 1]
                        + fs[4] * v[n2, 0] + fs[5] * v[n2, 1] + fs[6] * v[n3, 0] + fs[7] * v[n3, 1])
             fh = quad_force(x, v, n0, n1, n2, n3, 0.0, 0.0, 0.0, gamma0[e, 0], gamma0[e, 1],
                             gamma0[e, 2], gamma0[e, 3], k_hg[e] * off, c_hgv[e] * off)
@@ -285,7 +280,7 @@ def internal_forces(x, v, quads, b, stress, gamma0, k_hg, c_hgv, alive, area, ar
                 for a in range(4):
                     fe_q[e, a, 0] = 0.0
                     fe_q[e, a, 1] = 0.0
-            w_el[e] += 0.5 * dt * r_el[e]
+            w_el[e] += 0.5 * dt * r_el
             d = lchar[e] / c_el[e]
             if bulk:
                 xi = b1 - b2 ** 2 * d * min(0.0, ev[e])
@@ -372,15 +367,15 @@ def apply_forces(f, fs, fh, fq, fc, v, node_live, active, part):
 def fem_rhs(x, v, f, active, step, t, dt, out, data):
     """The FEM contributor (module docstring)."""
     (m_phys, quads, b0, area0, gamma0, k_hg, c_hgv, alive, phase,
-     F, F_old, stress, shat, mstate, fstate, failed, edens,
+     F, F_old, stress, shat, mstate, fstate, failed,
      b, area, ev, fe, fe_q, e_hg, p_hgv,
-     e_dummy, rho0, c_el, lchar,
+     rho0, c_el, lchar,
      ptr, inc_e, inc_c,
      cnodes, cbulk, cstate, cprops, calive, calive_old, fc, ctrac, cdw, cenergy,
      cptr, cinc_e, cinc_c,
      t_slaves, t_masters, t_weights, t_mptr, t_mnodes, t_mslave, t_mweight,
      pf, pm, pe, f_s, f_h, f_q, f_c, node_live, was_live,
-     prm, wacc, ist, r_old, fe_s, r_el, w_el, wp_el, frozen_now, w_dmg_el) = data
+     prm, wacc, ist, r_old, fe_s, w_el, wp_el, frozen_now) = data
     n = x.shape[0]
     m = quads.shape[0]
     # 1. tie: slaves follow the master face (positions at n+1, half-step velocities)
@@ -396,8 +391,7 @@ def fem_rhs(x, v, f, active, step, t, dt, out, data):
         # 2.-3. kinematics and material, with the first half of each element's stress work
         part = np.empty((nblocks(m), 4))
         element_update(x, v, quads, b0, b, area, lchar, F_old, F, fe_s, dt, w_el, alive, phase,
-                       shat, mstate, fstate, pf, pm, pe, stress, failed, edens, w_dmg_el,
-                       e_dummy, wp_el, part)           # edens, w_dmg_el, e_dummy: scratch
+                       shat, mstate, fstate, pf, pm, pe, stress, failed, wp_el, part)
         wacc[W_PLASTIC] += sum_blocks(part, 0)
         wacc[W_DAMAGE] += sum_blocks(part, 1)
         ist[I_BAD] += int(sum_blocks(part, 2))
@@ -442,7 +436,7 @@ def fem_rhs(x, v, f, active, step, t, dt, out, data):
     part_dt = np.empty((nblocks(m), 1))
     internal_forces(x, v, quads, b, stress, gamma0, k_hg, c_hgv, alive, area, area0, rho0, c_el,
                     prm[P_BULK_Q1], prm[P_BULK_Q2], prm[P_HAS_BULK] > 0.0, fe_s, fe, fe_q, e_hg,
-                    p_hgv, r_el, ev, dt, w_el, lchar, part_dt)
+                    p_hgv, ev, dt, w_el, lchar, part_dt)
     if cnodes.shape[0] > 0:
         # a cohesive element fully damaged at both points (SDEG = 1, last step's update) is
         # removed, as Abaqus does by default for cohesive elements (element deletion at
