@@ -38,7 +38,7 @@ def run_forces(x, cn, state=None, alive=None):
     fc = np.empty((k, 4, 2))
     tr = np.empty((k, 2, 3))
     dw = np.empty(k)
-    cohesive.cohesive_forces(x, cn, state, PROPS, alive, fc, tr, dw)
+    cohesive.cohesive_forces(x, cn, state, PROPS, alive, np.ones(k), fc, tr, dw, np.empty(k))
     return fc, tr, dw, state
 
 
@@ -83,17 +83,29 @@ def test_rigid_motion_gives_no_force_and_an_open_element_rotates_objectively():
     assert np.allclose(f1[0], f0[0] @ R.T, rtol=0, atol=RT * np.abs(f0).max())
 
 
-def _damaged_in_compression_and_shear(angle_deg=30.0):
-    """A cohesive element at d = 0.9999 (max opening far above the current one, so the state
-    does not change), closed against the penalty, its faces slid by 0.3 ℓ: tn = Kδn,
-    ts = 1e-4 Kδs, T ∦ Δ, the regime of debonded faces sliding under compression."""
-    dn, ds = -0.4 * N_STR / K, 0.3 * ELL
+def _damaged_in_compression_and_shear(angle_deg=30.0, slip=0.3):
+    """A cohesive element at d = 0.99999 (max opening far above the current one, so the state
+    does not change), closed against the penalty, its faces slid by `slip` ℓ: tn = Kδn,
+    ts = 1e-5 Kδs, T ∦ Δ, the regime of debonded faces sliding under compression."""
+    dn, ds = -0.4 * N_STR / K, slip * ELL
     x, cn, _, _ = one_element((dn, ds), angle_deg=angle_deg, shift=(2e-6, 1e-6))
     x[3] += np.array([0.3, -0.2]) * 0.1 * ds         # the two pairs open differently
     state = np.zeros((1, 2, 3))
-    state[0, :, 0] = 0.9999   # above d(δm) of this opening (0.9995): the state is frozen
+    state[0, :, 0] = 0.99999  # above d(δm) of this opening (0.9999865 at slip 3): frozen
     state[0, :, 1] = 10.0 * ELL
     return x, cn, state
+
+
+def _difference_quotients(fn, x, h):
+    """(8, …) central differences of fn over the element's 8 nodal coordinates (node-major)."""
+    rows = []
+    for a in range(4):
+        for i in range(2):
+            xp, xm = x.copy(), x.copy()
+            xp[a, i] += h
+            xm[a, i] -= h
+            rows.append((np.asarray(fn(xp)) - np.asarray(fn(xm))) / (2 * h))
+    return np.array(rows)
 
 
 def _stored(x, cn, state):
@@ -103,20 +115,15 @@ def _stored(x, cn, state):
     return e[0]
 
 
-def test_forces_of_a_damaged_element_are_the_gradient_of_its_energy():
+@pytest.mark.parametrize("slip", [0.3, 3.0])
+def test_forces_of_a_damaged_element_are_the_gradient_of_its_energy(slip):
     # central differences of ψ with steps 1e-4 of the normal closure: truncation ~(h/ℓ)² ~ 1e-15,
     # round-off ~1e-16·ψ/h ~ 1e-9 of the forces; 1e-7 of the largest force bounds both
-    x, cn, state = _damaged_in_compression_and_shear()
+    x, cn, state = _damaged_in_compression_and_shear(slip=slip)
     fc, tr, _, st = run_forces(x, cn, state.copy())
-    assert np.all(st[0, :, 0] == 0.9999)                     # the state did not change
+    assert np.all(st[0, :, 0] == 0.99999)                    # the state did not change
     h = 1e-4 * abs(0.4 * N_STR / K)
-    g = np.zeros((4, 2))
-    for a in range(4):
-        for i in range(2):
-            xp, xm = x.copy(), x.copy()
-            xp[a, i] += h
-            xm[a, i] -= h
-            g[a, i] = (_stored(xp, cn, state) - _stored(xm, cn, state)) / (2 * h)
+    g = _difference_quotients(lambda y: _stored(y, cn, state), x, h).reshape(4, 2)
     scale = np.abs(fc[0]).max()
     assert np.abs(fc[0] - g).max() < 1e-7 * scale
     # without the frame and weight terms (the pair forces ±T·w only) the forces miss ∂ψ/∂x
@@ -143,6 +150,38 @@ def test_a_damaged_element_conserves_angular_momentum_and_a_rigid_rotation_does_
     c = np.array([-3e-6, 4e-6])
     power = float(np.sum((x[:, 0] - c[0]) * f[:, 1] - (x[:, 1] - c[1]) * f[:, 0]))
     assert abs(power) < 1e-12 * np.abs(f).max() * np.abs(x - c).max()
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_the_step_frequency_a_cohesive_element_reports_bounds_its_tangent_stiffness(seed):
+    """Faces debonded (d = 0.99999, frozen), slid by up to 3 ℓ (the two points within 1 ℓ of
+    each other), pressed closed, one pair more than the other, the matrix face stretched: the largest eigenvalue of the element's tangent
+    stiffness (central differences of the forces) against the ω² the kernel reports for the
+    solver's step, here with ω₀²/ℓ⁰ = 1, i.e. against λ_max = K ℓ (1 + ½ Σ_p k_p (δs_p/ℓ)²)
+    (module docstring; for the lone element with nodal masses m the solver's ω₀² is Kℓ⁰/m).
+    It must bound λ_max (1 % over: what the weight terms and the open point's residual
+    stiffness may add, measured ≤ 0.4 %) and be tight (within 5 % below). At K alone the
+    bound fails by up to 1 + slip²: the frame terms' rotational stiffness, unstable at a step
+    set by K. h = 1e-3 of the closure: the forces are piecewise quadratic, round-off ~1e-9."""
+    rng = np.random.default_rng(seed)
+    pen = 0.2 * N_STR / K
+    x, cn, t, n = one_element((-pen, 0.0), angle_deg=rng.uniform(-90.0, 90.0))
+    slip_a = rng.uniform(-3.0, 3.0)
+    x[2] += slip_a * ELL * t
+    x[3] += (slip_a + rng.uniform(-1.0, 1.0)) * ELL * t - rng.uniform(0.0, 0.2) * pen * n
+    x[0] -= rng.uniform(0.0, 0.3) * ELL * t                       # matrix face stretched
+    x[1] += rng.uniform(0.0, 0.3) * ELL * t
+    state = np.zeros((1, 2, 3))
+    state[0, :, 0] = 0.99999                              # above d(δm) for δm ≲ 5 ℓ: frozen
+    state[0, :, 1] = 10.0 * ELL
+    k = 1
+    fc, tr, w2 = np.empty((k, 4, 2)), np.empty((k, 2, 3)), np.empty(k)
+    cohesive.cohesive_forces(x, cn, state.copy(), PROPS, np.ones(k), np.ones(k), fc, tr, np.empty(k), w2)
+    assert np.all(tr[0, :, 0] < 0.0)                      # pressed closed (tilt ≤ 0.6 pen)
+    k_el = _difference_quotients(lambda y: run_forces(y, cn, state.copy())[0][0].ravel(),
+                                 x, 1e-3 * pen).T
+    lam = np.linalg.eigvals(k_el).real.max()
+    assert 0.95 * w2[0] * K <= lam <= 1.01 * w2[0] * K
 
 
 def test_monotonic_opening_dissipates_gc_and_peaks_at_the_strength():
@@ -202,6 +241,8 @@ def _pull(X, quads, b0, gamma0, k_hg, c_hgv, alive, area0, ptr, ie, ic, cn, cptr
     e_hg = np.empty(m)
     p_hgv = np.empty(m)
     cstate = np.zeros((k, 2, 3))
+    w2_0 = np.ones(k)
+    w2 = np.empty(k)
     calive = np.ones(k)
     fc = np.empty((k, 4, 2))
     tr = np.empty((k, 2, 3))
@@ -216,7 +257,7 @@ def _pull(X, quads, b0, gamma0, k_hg, c_hgv, alive, area0, ptr, ie, ic, cn, cptr
         elastic_stress(F, lam, mu, s)
         quad.element_forces(x, v, quads, s, gamma0, k_hg, c_hgv, alive, fe, e_hg, p_hgv)
         quad.gather_nodal_forces(fe, ptr, ie, ic, f)
-        cohesive.cohesive_forces(x, cn, cstate, props, calive, fc, tr, dwc)
+        cohesive.cohesive_forces(x, cn, cstate, props, calive, w2_0, fc, tr, dwc, w2)
         quad.gather_add_nodal_forces(fc, cptr, cie, cic, f)
         for c in range(k):
             dissipated += dwc[c]
@@ -392,6 +433,8 @@ def _dcb(X, quads, b0, gamma0, k_hg, c_hgv, alive, ptr, ie, ic, cn, cptr, cie, c
     e_hg = np.empty(m)
     p_hgv = np.empty(m)
     cstate = np.zeros((k, 2, 3))
+    w2_0 = np.ones(k)
+    w2 = np.empty(k)
     calive = np.ones(k)
     fc = np.empty((k, 4, 2))
     tr = np.empty((k, 2, 3))
@@ -405,7 +448,7 @@ def _dcb(X, quads, b0, gamma0, k_hg, c_hgv, alive, ptr, ie, ic, cn, cptr, cie, c
         svk_stress(F, lam, mu, s)
         quad.element_forces(x, v, quads, s, gamma0, k_hg, c_hgv, alive, fe, e_hg, p_hgv)
         quad.gather_nodal_forces(fe, ptr, ie, ic, f)
-        cohesive.cohesive_forces(x, cn, cstate, props, calive, fc, tr, dwc)
+        cohesive.cohesive_forces(x, cn, cstate, props, calive, w2_0, fc, tr, dwc, w2)
         quad.gather_add_nodal_forces(fc, cptr, cie, cic, f)
         vt = 0.5 * V * min(tk / t_ramp, 1.0)
         # reaction at the upper pin: internal force + the pin's own inertia (v before the update)

@@ -364,6 +364,27 @@ def test_prestressed_fibre_rotated_90_in_1deg_steps(axis):
     assert eps[0] == pytest.approx(eh[0, 0] + de, rel=1e-9)
 
 
+@pytest.mark.parametrize("theta", [0.0, 30.0, 45.0, 90.0, 135.0, 170.0])
+def test_in_plane_shear_modulus_is_the_rotated_stiffness(theta):
+    # the closed-form C̄66 against the 4th-order material-frame stiffness rotated about z by θ
+    # (C'_xyxy, tensor components): two independent routes, round-off ~1e-15 of C11
+    C6 = closed_form_C(consts(FIB))
+    pairs = ((0, 0), (1, 1), (2, 2), (0, 1), (1, 2), (0, 2))      # Voigt 11 22 33 12 23 13
+    C4 = np.zeros((3, 3, 3, 3))
+    for a, (i, j) in enumerate(pairs):
+        for b, (k, l) in enumerate(pairs):
+            for p_, q in {(i, j), (j, i)}:
+                for r, t in {(k, l), (l, k)}:
+                    C4[p_, q, r, t] = C6[a, b]
+    c, s_ = math.cos(math.radians(theta)), math.sin(math.radians(theta))
+    R = np.array([[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]])
+    Cg = np.einsum("ai,bj,ck,dl,ijkl->abcd", R, R, R, R, C4)
+    fp = P.fibre_props(fibre_angle_deg=theta)
+    assert P.in_plane_shear_modulus(fp) == pytest.approx(Cg[0, 1, 0, 1], rel=1e-12)
+    if theta in (0.0, 90.0):
+        assert P.in_plane_shear_modulus(fp) == pytest.approx(FIB["G12_GPa"] * 1e9, rel=1e-12)
+
+
 def test_p_wave_moduli():
     # isotropic constants through the orthotropic path: M = λ + 2μ in every direction
     E, nu = 70e9, 0.3

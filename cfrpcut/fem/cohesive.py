@@ -22,6 +22,19 @@ dψ ∋ G·d(b−a), G = (M/ℓ) n + ½ (φ_a + φ_b) t, i.e. +½G on each node 
 each node of pair a. With them the forces are ∂ψ/∂x at fixed damage: Σ f = 0, Σ x × f = 0
 (angular momentum is conserved) and a rigid rotation does no work.
 
+Stable step: the pair springs K w grow with the current length (w = ℓ/2) and the frame terms
+carry a geometric stiffness. For a point pressed closed (tn = Kδn) with its faces slid by δs,
+dδn = −δs dθ under a rotation dθ = n·d(b−a)/ℓ of the mid-plane, so the moment stiffens the
+element's rotation mode. The largest eigenvalue of a lone element's tangent stiffness is
+      λ_max = K ℓ (1 + ½ Σ_p k_p (δs_p/ℓ)²),  k_p = 1 closed, 1 − d_p open,
+(to 0.4 %, checked against difference quotients over random slid configurations,
+`test_fem_cohesive`), against the K ℓ⁰ that sets a twin-pair step at K alone. Mode II softens
+over δf = 2 GIIc/S = 4 µm, four elements at 1 µm, so debonded faces slide by several ℓ under
+pressure, and a step set by K alone is then unstable: at θ = 90° two such elements made
+0.025 J/m of energy in two steps. The kernel returns ω² = (ω₀²/ℓ⁰) · ℓ · (1 + ½ Σ_p k_p
+(δs_p/ℓ)²) per element for the solver's step, ω₀² the element's twin-pair frequency at K in
+the reference configuration (`fem.method._cohesive_omega2`).
+
 Forces follow the quad's sign convention: ``fc`` is the internal force (acceleration =
 (f_ext − Σ f_int)/m): +T·w on the fibre node, −T·w on the matrix node, T = tn·n + ts·t.
 A cohesive element with alive ≤ 0 (failed by connectivity, or fully damaged and removed by
@@ -65,13 +78,14 @@ def _frame(x, c0, c1, c2, c3):
 
 
 @njit(cache=True, parallel=True)
-def cohesive_forces(x, cnodes, state, props, alive, fc, traction, dw):
+def cohesive_forces(x, cnodes, state, props, alive, omega2_0, fc, traction, dw, omega2):
     """Internal forces fc (k, 4, 2) [N/m] of the cohesive elements, their state updated.
 
     x (n, 2) current positions [m]; cnodes (k, 4) = (a_m, b_m, a_f, b_f); state (k, 2, 3)
     per point [d, max δm, dissipated J/m²] in/out; props ``materials.props.cohesive_props``;
-    alive (k,). Out: traction (k, 2, 3) [tn, ts, 0] per point [Pa]; dw (k,) energy
-    dissipated by this update [J/m].
+    alive (k,); omega2_0 (k,) reference twin-pair ω₀²/ℓ⁰ [1/(s² m)]. Out: traction (k, 2, 3)
+    [tn, ts, 0] per point [Pa]; dw (k,) energy dissipated by this update [J/m]; omega2 (k,)
+    the element's twin-pair ω² [1/s²] in this configuration (module docstring; 0 if not alive).
     """
     k = cnodes.shape[0]
     for c in prange(k):
@@ -79,6 +93,7 @@ def cohesive_forces(x, cnodes, state, props, alive, fc, traction, dw):
             fc[c, s, 0] = 0.0
             fc[c, s, 1] = 0.0
         dw[c] = 0.0
+        omega2[c] = 0.0
         if alive[c] <= 0.0:
             for p in range(2):
                 traction[c, p, 0] = 0.0
@@ -90,6 +105,7 @@ def cohesive_forces(x, cnodes, state, props, alive, fc, traction, dw):
         w = 0.5 * ell
         moment = 0.0
         phi = 0.0
+        geo = 0.0
         for p in range(2):
             im = am if p == 0 else bm
             jf = af if p == 0 else bf
@@ -102,6 +118,7 @@ def cohesive_forces(x, cnodes, state, props, alive, fc, traction, dw):
             tn = traction[c, p, 0]
             ts = traction[c, p, 1]
             moment += w * (ts * dn - tn * ds)
+            geo += (1.0 if dn < 0.0 else 1.0 - state[c, p, 0]) * (ds / ell) * (ds / ell)
             phi += 0.5 * (tn * dn + ts * ds)       # φ_p of the secant law (= cohesive_stored_energy)
             Tx = tn * nx + ts * tx
             Ty = tn * ny + ts * ty
@@ -110,6 +127,7 @@ def cohesive_forces(x, cnodes, state, props, alive, fc, traction, dw):
             fc[c, p, 1] = -w * Ty
             fc[c, 2 + p, 0] = w * Tx
             fc[c, 2 + p, 1] = w * Ty
+        omega2[c] = omega2_0[c] * ell * (1.0 + 0.5 * geo)
         # frame and weight terms (module docstring): ±½ G on the b / a pairs' nodes
         gx = 0.5 * (moment * nx / ell + 0.5 * phi * tx)
         gy = 0.5 * (moment * ny / ell + 0.5 * phi * ty)

@@ -121,28 +121,27 @@ def build_mesh(scene, seed_um: float):
     return tz, split_two_zone(tz)
 
 
-def _cohesive_dt(cm, mass, K):
-    """Critical step of the stiffest twin pair: ω² = k (1/m_a + 1/m_b), k = Σ K ℓ/2 of the
-    cohesive points on the pair (docs/fem.md "Cohesive forces"), physical masses."""
+def _cohesive_omega2(cm, mass, K):
+    """(k,) ω₀²/ℓ⁰ [1/(s² m)] of each cohesive element: ω₀² the squared frequency of its
+    stiffest twin pair, ω² = k (1/m_a + 1/m_b), k = Σ K ℓ/2 of the cohesive points on the pair
+    (docs/fem.md "Cohesive forces"), physical masses, 0 where neither pair is split; ℓ⁰ its
+    length. The step scales it by the current length and the frame terms' geometric stiffness
+    (`cohesive.cohesive_forces`)."""
     k = cm.n_cohesive
+    w2 = np.zeros(k)
     if k == 0:
-        return np.inf
+        return w2
     n = mass.shape[0]
     kn = np.zeros(n)
     ell = cm.cohesive_length_um * 1e-6
     for s in range(4):
         np.add.at(kn, cm.cohesive_nodes[:, s], 0.5 * K * ell)
-    dt = np.inf
     for p in range(2):
         a = cm.cohesive_nodes[:, p]
         b = cm.cohesive_nodes[:, 2 + p]
         split = a != b
-        if not np.any(split):
-            continue
-        kk = np.maximum(kn[a], kn[b])[split]
-        w2 = kk * (1.0 / mass[a][split] + 1.0 / mass[b][split])
-        dt = min(dt, float(np.min(2.0 / np.sqrt(w2))))
-    return dt
+        w2 = np.maximum(w2, np.where(split, np.maximum(kn[a], kn[b]) * (1.0 / mass[a] + 1.0 / mass[b]), 0.0))
+    return w2 / ell
 
 
 def method_arrays(cm, tz, props: dict, densities: dict, shear: dict, *, kappa_s: float,
@@ -189,7 +188,6 @@ def method_arrays(cm, tz, props: dict, densities: dict, shear: dict, *, kappa_s:
     prm[S.P_BULK_Q1] = bulk_q1
     prm[S.P_BULK_Q2] = bulk_q2
     prm[S.P_HAS_BULK] = 1.0 if (bulk_q1 > 0.0 or bulk_q2 > 0.0) else 0.0
-    prm[S.P_DT_COH] = _cohesive_dt(cm, mass, float(cprops[P.COH_K]))
     calive = np.ones(k)
     if k:
         cb = np.asarray(cm.cohesive_bulk, np.int64)
@@ -208,6 +206,7 @@ def method_arrays(cm, tz, props: dict, densities: dict, shear: dict, *, kappa_s:
         rho0=rho, c_el=c_el, lchar=np.zeros(m),
         ptr=qm.ptr, inc_e=qm.inc_elem, inc_c=qm.inc_corner,
         cnodes=np.ascontiguousarray(cm.cohesive_nodes, np.int64),
+        cw2_0=_cohesive_omega2(cm, mass, float(cprops[P.COH_K])), cw2=np.zeros(k),
         cbulk=np.ascontiguousarray(cm.cohesive_bulk, np.int64),
         cstate=np.zeros((k, 2, 3)), cprops=cprops, calive=calive, calive_old=calive.copy(),
         fc=np.zeros((k, 4, 2)), ctrac=np.zeros((k, 2, 3)), cdw=np.zeros(k), cenergy=np.zeros(k),
@@ -265,8 +264,12 @@ def build_model(case, scene=None) -> FemModel:
     from cfrpcut.materials import props as P
     dens = {MATRIX: mat.matrix.density_kg_per_m3, FIBRE: mat.fibre.density_kg_per_m3,
             EHM: mat.ehm.density_kg_per_m3}
-    shear = {MATRIX: float(props["matrix"][P.MAT_G]), FIBRE: mat.fibre.G12_GPa * 1e9,
-             EHM: mat.ehm.G12_GPa * 1e9}
+    # the hourglass stiffness is scaled by each phase's shear modulus in the mesh's x–y plane
+    # (for the fibre and the EHM at 45° or 135° about twice and nine times G12), so κ is the
+    # same fraction of the element's own shear stiffness at every fibre angle (docs/fem.md)
+    shear = {MATRIX: float(props["matrix"][P.MAT_G]),
+             FIBRE: P.in_plane_shear_modulus(props["fibre"]),
+             EHM: P.in_plane_shear_modulus(props["ehm"])}
     hg = case.method.hourglass
     ks, kv = (hg.coefficient, 0.0) if hg.type == "stiffness" else (0.0, hg.coefficient)
     bv = case.method.bulk_viscosity

@@ -23,8 +23,9 @@ One step, at the new positions x_{n+1} with the half-step velocities v_{n+½}:
    eroded elastic part, hourglass = hourglass work − eroded hourglass part, cohesive =
    cohesive work − eroded cohesive part, viscous = bulk-viscosity work;
 7. stable step for the physical masses: min over live elements of L/c (L = A/ℓ_max; with
-   bulk viscosity × (√(1 + ξ²) − ξ), Abaqus' form) combined with the cohesive twin-pair
-   nodal limit √(2m/k) as 1/dt² = 1/dt_e² + 1/dt_c².
+   bulk viscosity × (√(1 + ξ²) − ξ), Abaqus' form) combined with the stiffest cohesive twin
+   pair of this step, dt_c = 2/ω (ω² with the frame terms' geometric stiffness,
+   `cohesive.cohesive_forces`), as 1/dt² = 1/dt_e² + 1/dt_c².
 
 All SI, per unit width (N/m, J/m). Passes over elements and nodes run in parallel over fixed
 blocks of BLOCK rows; every global sum adds the blocks' partial sums in block order, so the
@@ -58,9 +59,8 @@ from cfrpcut.materials.matrix import matrix_elastic_energy, matrix_update_plane
 # prm (float64)
 P_BULK_Q1 = 0          # linear bulk-viscosity coefficient b1
 P_BULK_Q2 = 1          # quadratic bulk-viscosity coefficient b2
-P_DT_COH = 2           # s: cohesive twin-pair limit √(2 m / k) for the physical masses (inf: none)
-P_HAS_BULK = 3         # 1: bulk viscosity on
-NPRM = 4
+P_HAS_BULK = 2         # 1: bulk viscosity on
+NPRM = 3
 
 # wacc (float64, cumulative J/m)
 W_STRESS = 0          # W_STRESS..W_COH: the four force kinds, in the order of power4's columns
@@ -92,7 +92,7 @@ DATA_FIELDS = (
     "b", "area", "ev", "fe", "fe_q", "e_hg", "p_hgv",
     "rho0", "c_el", "lchar",
     "ptr", "inc_e", "inc_c",
-    "cnodes", "cbulk", "cstate", "cprops", "calive", "calive_old", "fc", "ctrac", "cdw", "cenergy",
+    "cnodes", "cw2_0", "cw2", "cbulk", "cstate", "cprops", "calive", "calive_old", "fc", "ctrac", "cdw", "cenergy",
     "cptr", "cinc_e", "cinc_c",
     "t_slaves", "t_masters", "t_weights", "t_mptr", "t_mnodes", "t_mslave", "t_mweight",
     "props_fibre", "props_matrix", "props_ehm",
@@ -371,7 +371,7 @@ def fem_rhs(x, v, f, active, step, t, dt, out, data):
      b, area, ev, fe, fe_q, e_hg, p_hgv,
      rho0, c_el, lchar,
      ptr, inc_e, inc_c,
-     cnodes, cbulk, cstate, cprops, calive, calive_old, fc, ctrac, cdw, cenergy,
+     cnodes, cw2_0, cw2, cbulk, cstate, cprops, calive, calive_old, fc, ctrac, cdw, cenergy,
      cptr, cinc_e, cinc_c,
      t_slaves, t_masters, t_weights, t_mptr, t_mnodes, t_mslave, t_mweight,
      pf, pm, pe, f_s, f_h, f_q, f_c, node_live, was_live,
@@ -455,7 +455,7 @@ def fem_rhs(x, v, f, active, step, t, dt, out, data):
                     wacc[W_ER_COH] += cenergy[c]
                     calive[c] = 0.0
             ist[I_COH_FULLY_DAMAGED] += nfull
-        cohesive_forces(x, cnodes, cstate, cprops, calive, fc, ctrac, cdw)
+        cohesive_forces(x, cnodes, cstate, cprops, calive, cw2_0, fc, ctrac, cdw, cw2)
         if dt > 0.0:
             for c in range(cnodes.shape[0]):
                 wacc[W_DAMAGE] += cdw[c]
@@ -486,8 +486,12 @@ def fem_rhs(x, v, f, active, step, t, dt, out, data):
     for blk in range(part_dt.shape[0]):
         if part_dt[blk, 0] < dte:
             dte = part_dt[blk, 0]
-    dtc = prm[P_DT_COH]
-    dts = 1.0 / math.sqrt(1.0 / (dte * dte) + 1.0 / (dtc * dtc)) if dtc < np.inf else dte
+    w2 = 0.0                       # the stiffest cohesive twin pair of this step
+    for c in range(cw2.shape[0]):
+        if cw2[c] > w2:
+            w2 = cw2[c]
+    # 1/dt² = 1/dt_e² + 1/dt_c², dt_c = 2/ω
+    dts = 1.0 / math.sqrt(1.0 / (dte * dte) + 0.25 * w2) if w2 > 0.0 else dte
     if dts < out[O_DT]:
         out[O_DT] = dts
 

@@ -22,7 +22,7 @@ _WHERE = {
     "matrix_update_plane": "matrix",
     **{name: "props" for name in (
         "cohesive_node_stiffness", "cohesive_penalty_stiffness", "cohesive_props",
-        "cohesive_stable_dt", "ehm_props", "fibre_props", "matrix_p_wave_modulus",
+        "cohesive_stable_dt", "ehm_props", "fibre_props", "in_plane_shear_modulus", "matrix_p_wave_modulus",
         "matrix_props", "orthotropic_p_wave_modulus", "orthotropic_props", "wave_speed")},
 }
 
@@ -37,7 +37,8 @@ __all__ = [
     "cohesive_node_stiffness", "cohesive_penalty_stiffness", "cohesive_props",
     "cohesive_stable_dt", "cohesive_stored_energy", "cohesive_update", "ehm_props",
     "ehm_update", "ehm_update_plane", "fibre_elastic_energy", "fibre_material_strain", "fibre_props",
-    "fibre_stress_material", "fibre_update", "fibre_update_plane", "flow_stress", "matrix_elastic_energy",
+    "fibre_stress_material", "fibre_update", "fibre_update_plane", "flow_stress", "in_plane_shear_modulus",
+    "matrix_elastic_energy",
     "matrix_p_wave_modulus", "matrix_props", "matrix_stress_update", "matrix_update",
     "matrix_update_plane",
     "orthotropic_p_wave_modulus", "orthotropic_props", "plane_strain_F",

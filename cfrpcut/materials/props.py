@@ -257,6 +257,17 @@ def orthotropic_p_wave_modulus(props: np.ndarray, n_dirs: int = 2000) -> float:
     return float(np.linalg.eigvalsh(gam).max())
 
 
+def in_plane_shear_modulus(props: np.ndarray) -> float:
+    """Shear modulus of the intact orthotropic stiffness in the global x–y plane (Pa): the
+    rotated plane stiffness C̄66 = G12 + (C11 + C22 − 2 C12 − 4 G12) sin²θ cos²θ, θ the angle
+    of the material axis 1 (props' Q0 e1) from x, with axis 3 out of the plane. G12 at
+    θ = 0° and 90°; (C11 + C22 − 2 C12)/4 at 45° and 135°."""
+    c = props[ORTHO_C0:ORTHO_C0 + 9]
+    ax, ay = props[ORTHO_Q0], props[ORTHO_Q0 + 3]
+    s2c2 = (ax * ay) ** 2 / (ax * ax + ay * ay) ** 2
+    return float(c[6] + (c[0] + c[1] - 2.0 * c[3] - 4.0 * c[6]) * s2c2)
+
+
 def wave_speed(M_Pa: float, density_kg_per_m3: float) -> float:
     """c = √(M/ρ), m/s, for the stable time step dt ≤ ℓ/c."""
     return math.sqrt(M_Pa / density_kg_per_m3)
