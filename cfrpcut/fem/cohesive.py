@@ -31,7 +31,7 @@ element's rotation mode. The largest eigenvalue of a lone element's tangent stif
 `test_fem_cohesive`), against the K ℓ⁰ that sets a twin-pair step at K alone. Mode II softens
 over δf = 2 GIIc/S = 4 µm, four elements at 1 µm, so debonded faces slide by several ℓ under
 pressure, and a step set by K alone is then unstable: at θ = 90° two such elements made
-0.025 J/m of energy in two steps. The kernel returns ω² = (ω₀²/ℓ⁰) · ℓ · (1 + ½ Σ_p k_p
+0.011 J/m of energy in two steps. The kernel returns ω² = (ω₀²/ℓ⁰) · ℓ · (1 + ½ Σ_p k_p
 (δs_p/ℓ)²) per element for the solver's step, ω₀² the element's twin-pair frequency at K in
 the reference configuration (`fem.method._cohesive_omega2`).
 
