@@ -228,3 +228,30 @@ def test_clip_leaves_no_material_under_the_tool_start_and_no_ehm_in_its_path(sou
     assert np.all(st.active[~live] == 0)
     w = d["t_weights"] > 0.0
     assert np.all(live[d["t_masters"]] | ~w)
+
+
+def test_the_model_wires_the_in_plane_hourglass_modulus_and_the_cohesive_step():
+    """The 135° model: (1) the hourglass stiffness of its fibre elements is κ · C̄66(135°) ·
+    A⁰ Σ b⁰·b⁰ / 8, the in-plane shear modulus (61 GPa), not G12 (28 GPa) — to round-off;
+    (2) the step follows the stiffest cohesive element's ω² of the configuration: with every
+    ω₀² raised 1e4-fold the cohesive limit 2/ω is 100× below the elements' step, so the step
+    before the engine's safety and mass factors is 2/ω to (2/(ω dt_e))²/2 < 1e-3 — a step that
+    ignored ω², or took ω² instead of ω²/4, is off by 100× or 2×."""
+    from cfrpcut.fem.mesh import FIBRE
+    from cfrpcut.materials import props as P
+    case = small_case(135.0)
+    model = build_model(case)
+    d = model.state.method
+    fib = d["phase"] == FIBRE
+    geom = d["area0"] * np.einsum("eaj,eaj->e", d["b0"], d["b0"]) / 8.0
+    G = P.in_plane_shear_modulus(P.props_from_config(
+        case.materials, case.damage.sph, mode="fem", fibre_angle_deg=135.0,
+        element_length_m=SEED_UM * 1e-6)["fibre"])
+    assert np.allclose(d["k_hg"][fib] / geom[fib], case.method.hourglass.coefficient * G,
+                       rtol=1e-12)
+    d["cw2_0"] *= 1e4
+    st = model.state
+    run(st, S.run_block, n_steps=3)
+    w2 = float(d["cw2"].max())
+    assert w2 > 0.0
+    assert st.out[L.O_DT] == pytest.approx(2.0 / np.sqrt(w2), rel=1e-3)
