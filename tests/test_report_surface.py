@@ -408,7 +408,7 @@ def test_fem_surface_walk_is_not_stopped_by_a_coarse_ehm_mesh_below():
 
 
 def test_anchor_from_frame_0_ignores_a_fragment_fallen_below_the_workpiece():
-    """Without workpiece self-contact a loose fragment can pass below the fixed bottom layer;
+    """A loose fragment can pass below the fixed bottom layer (FEM without self-contact);
     the lowest nodes of a later frame are then the fragment's. The monitors take the anchor
     from frame 0 (the fixed layer never moves)."""
     from cfrpcut.analysis.monitor import sph_monitor_for

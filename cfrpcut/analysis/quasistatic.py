@@ -16,7 +16,7 @@ damage) and *contains* `plastic` and `damage`; every term is cumulative.
   once W_ext has reached 10 % of its final value), W_ext = external_tool + external_bc (or
   `external`); residual = the history's `residual` when present, else
   KE + internal + viscous + bulk_viscous + hourglass + artificial_stress + cohesive + eroded
-  + penalty + friction + contact_damping − W_ext, minus its value at the first sample.
+  + self_contact + penalty + friction + contact_damping − W_ext, minus its value at the first sample.
 """
 
 from __future__ import annotations
@@ -33,7 +33,7 @@ EXTERNAL_MIN_FRACTION = 0.10
 
 VISCOUS_TERMS = ("viscous", "bulk_viscous")
 STORED_AND_DISSIPATED = ("kinetic", "internal", "viscous", "bulk_viscous", "hourglass", "artificial_stress",
-                         "cohesive", "eroded", "penalty", "friction", "contact_damping")
+                         "cohesive", "eroded", "self_contact", "penalty", "friction", "contact_damping")
 
 
 def term(history: Mapping, name: str):

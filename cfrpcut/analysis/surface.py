@@ -401,7 +401,7 @@ def frame_anchor(frame, scene_attrs, select=None) -> np.ndarray:
     """The anchor rule of the frame adapters: the alive nodes (FEM: of live elements) within
     one spacing / element size of the lowest. Take it from frame 0 and pass it on (`anchor=`):
     the fixed bottom layer never moves, while in a later frame a loose fragment that fell
-    through the workpiece (there is no workpiece self-contact) can be the lowest node."""
+    through the workpiece (FEM without self-contact) can be the lowest node."""
     pos = np.asarray(frame["position_m"], dtype=np.float64)[:, :2] * 1e6
     if "elements" in frame and "element_alive" in frame:
         el = np.asarray(frame["elements"], dtype=np.int64)

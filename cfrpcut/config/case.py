@@ -387,6 +387,10 @@ class FemMethod(Block):
                                    "docs/fem.md)")
     hourglass: Hourglass = Field(default_factory=Hourglass)
     bulk_viscosity: BulkViscosity = Field(default_factory=BulkViscosity)
+    self_contact: bool = Field(
+        True, description="the workpiece's exposed faces (new surface, debris, debonded "
+                          "interfaces) in penalty contact with each other, frictionless "
+                          "(the paper's general contact; docs/fem.md)")
     # the alternative, a conforming graded transition (shared nodes), is not built
     tie: Literal["tie"] = Field("tie", description="micro/EHM junction: the micro zone's boundary "
                                                   "nodes tied to the EHM mesh")

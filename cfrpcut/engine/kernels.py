@@ -29,7 +29,7 @@ from cfrpcut.engine.layout import (
     I_FAIL, I_FAIL_NODE, I_FAIL_STEP, I_HEALTH_EVERY, I_HIST_EVERY, I_HIST_N, I_NPROJECTED,
     I_STARTED, I_STEP, I_STEP_END,
     O_ARTSTRESS, O_COHESIVE, O_DAMAGE, O_DT, O_ERODED, O_HOURGLASS, O_INTERNAL, O_PLASTIC,
-    O_VISCOUS,
+    O_SELF_CONTACT, O_VISCOUS,
     P_CHUNK, P_DT_FIXED, P_DT_GROWTH, P_KT_RATIO, P_MASS_SCALE, P_MU, P_PAR_MIN, P_PEN_C, P_PEN_LIMIT,
     P_RAMP_TIME, P_SAFETY, P_V_LIMIT, P_ZETA,
     S_DT, S_E0, S_T_END, S_TIME, S_TOOL_DX, S_TOOL_DY, S_TOOL_X, S_TOOL_Y,
@@ -337,7 +337,7 @@ def energy_balance_sum(E):
     out = E[24]
     ke, epen, wf, wd, wt, wb, fx, fy, rx, ry, pmax, nc = energy_sums(E)
     contrib = (out[O_INTERNAL] + out[O_VISCOUS] + out[O_HOURGLASS] + out[O_ARTSTRESS]
-               + out[O_COHESIVE] + out[O_ERODED])
+               + out[O_COHESIVE] + out[O_ERODED] + out[O_SELF_CONTACT])
     return ke + contrib + epen + wf + wd - wt - wb
 
 
@@ -350,7 +350,7 @@ def record_history(E, hist):
         return
     ke, epen, wf, wd, wt, wb, fx, fy, rx, ry, pmax, nc = energy_sums(E)
     contrib = (out[O_INTERNAL] + out[O_VISCOUS] + out[O_HOURGLASS] + out[O_ARTSTRESS]
-               + out[O_COHESIVE] + out[O_ERODED])
+               + out[O_COHESIVE] + out[O_ERODED] + out[O_SELF_CONTACT])
     h = hist[row]
     h[0] = isc[I_STEP]
     h[1] = sc[S_TIME]
@@ -380,6 +380,7 @@ def record_history(E, hist):
     h[25] = ke + contrib + epen + wf + wd - wt - wb - sc[S_E0]
     h[26] = pmax
     h[27] = nc
+    h[28] = out[O_SELF_CONTACT]
     isc[I_HIST_N] = row + 1
 
 

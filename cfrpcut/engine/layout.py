@@ -61,9 +61,10 @@ O_ARTSTRESS = 5       # artificial-stress work (SPH)
 O_COHESIVE = 6        # cohesive traction work (stored + dissipated)
 O_DAMAGE = 7          # informational: damage release, part of O_INTERNAL / O_COHESIVE
 O_ERODED = 8          # energy removed with eroded elements / deactivated nodes
+O_SELF_CONTACT = 9    # work of the workpiece's self-contact forces (FEM; stored + dissipated)
 NOUT = 12
 # the disjoint terms that enter the balance (O_PLASTIC and O_DAMAGE are parts of these)
-BALANCE_OUT = (O_INTERNAL, O_VISCOUS, O_HOURGLASS, O_ARTSTRESS, O_COHESIVE, O_ERODED)
+BALANCE_OUT = (O_INTERNAL, O_VISCOUS, O_HOURGLASS, O_ARTSTRESS, O_COHESIVE, O_ERODED, O_SELF_CONTACT)
 
 # ---- health codes ------------------------------------------------------------------------------
 H_OK = 0
@@ -95,6 +96,7 @@ HISTORY_COLUMNS = (
     "external_bc_J",           # work of the reactions at prescribed velocities
     "residual_J",              # balance residual (sum of the terms - external work - initial)
     "max_penetration_m", "n_contact",
+    "self_contact_J",          # the contributor's self-contact work (FEM; 0 for SPH)
 )
 NHIST = len(HISTORY_COLUMNS)
 HCOL = {name: k for k, name in enumerate(HISTORY_COLUMNS)}

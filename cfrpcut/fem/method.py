@@ -34,6 +34,17 @@ from cfrpcut.fem.mesh import EHM, FIBRE, MATRIX
 
 PROVENANCE_EHM = "EHM zone as FE quads (gmsh), tied to the micro zone (fem.tie)"
 SLAVE_MASS_FRACTION = 1e-9
+# self-contact (fem.self_contact): a node acts on an edge it has entered by less than half a
+# seed (deeper, it is inside the element from another side); search cells of two seeds; the
+# penalty k = c m_min/dt_ref² at c = 0.1, a quarter of the tool's 0.4: a node in a pile of
+# debris sits in several pairs at once (its own and on the edges of others). Measured (docs/fem.md
+# "Self-contact"): on the 90° cut the contact's net work was −0.012 J/m at c = 0.2 (energy
+# made: 6 % of the tool's work) and +0.0015 J/m at 0.1; on the two-block bounce
+# (tests/test_fem_self_contact.py) −1.1 % of the kinetic energy at 0.1. Choices of this
+# implementation (Abaqus' general contact sets its own penalty).
+SELF_CONTACT_DEPTH_SEEDS = 0.5
+SELF_CONTACT_CELL_SEEDS = 2.0
+SELF_CONTACT_PENALTY_C = 0.1
 
 
 @dataclass
@@ -146,12 +157,15 @@ def _cohesive_omega2(cm, mass, K):
 
 def method_arrays(cm, tz, props: dict, densities: dict, shear: dict, *, kappa_s: float,
                   kappa_v: float, bulk_q1: float, bulk_q2: float,
-                  alive0=None) -> tuple[dict, np.ndarray]:
+                  alive0=None, self_contact: bool = False, penalty_c: float = SELF_CONTACT_PENALTY_C,
+                  mass_scale: float = 1.0) -> tuple[dict, np.ndarray]:
     """The ordered dict of the FEM arrays (step.DATA_FIELDS order) and the lumped physical
     nodal masses after the tie (kg/m). alive0 (m,) bool: elements present at the start (None:
     all; `clipped_elements` are not): masses from the live elements only (a node left without
     one keeps its own lumped mass, the engine needs m > 0; it is frozen), cohesive elements on
-    a removed element start failed."""
+    a removed element start failed. self_contact: the micro zone's exposed faces in contact
+    with each other (`fem.self_contact`), penalty factor penalty_c on the inertial masses
+    (physical × mass_scale)."""
     from cfrpcut.fem.quad import QuadModel, lumped_mass, node_element_incidence
     from cfrpcut.fem.tie import tie_gather
     from cfrpcut.materials import props as P
@@ -188,6 +202,15 @@ def method_arrays(cm, tz, props: dict, densities: dict, shear: dict, *, kappa_s:
     prm[S.P_BULK_Q1] = bulk_q1
     prm[S.P_BULK_Q2] = bulk_q2
     prm[S.P_HAS_BULK] = 1.0 if (bulk_q1 > 0.0 or bulk_q2 > 0.0) else 0.0
+    micro = (phase == MATRIX) | (phase == FIBRE)
+    seed_m = float(np.sqrt(np.median(qm.area0[micro]))) if micro.any() else 0.0
+    prm[S.P_SC_ON] = 1.0 if self_contact else 0.0
+    prm[S.P_SC_PEN_C] = penalty_c
+    prm[S.P_SC_GMAX] = SELF_CONTACT_DEPTH_SEEDS * seed_m
+    prm[S.P_SC_CELL] = SELF_CONTACT_CELL_SEEDS * seed_m
+    from cfrpcut.fem.self_contact import candidate_edges
+    sc_e, sc_o, sc_a, sc_b = candidate_edges(quads, phase, (MATRIX, FIBRE), cm.cohesive_nodes,
+                                             cm.cohesive_bulk, tie.slaves)
     calive = np.ones(k)
     if k:
         cb = np.asarray(cm.cohesive_bulk, np.int64)
@@ -220,9 +243,15 @@ def method_arrays(cm, tz, props: dict, densities: dict, shear: dict, *, kappa_s:
         props_ehm=np.ascontiguousarray(props["ehm"], np.float64),
         f_s=np.zeros((n, 2)), f_h=np.zeros((n, 2)), f_q=np.zeros((n, 2)), f_c=np.zeros((n, 2)),
         node_live=node_live, was_live=node_live.copy(),
-        prm=prm, wacc=np.zeros(S.NWACC), ist=np.zeros(S.NIST, np.int64), r_old=np.zeros(4),
+        prm=prm, wacc=np.zeros(S.NWACC), ist=np.zeros(S.NIST, np.int64), r_old=np.zeros(S.NKIND),
         fe_s=np.zeros((m, 4, 2)), w_el=np.zeros(m), wp_el=np.zeros(m),
         frozen_now=np.zeros(n, np.uint8),
+        m_in=mass * mass_scale, sc_edges=sc_e, sc_owner=sc_o, sc_across=sc_a, sc_bond=sc_b,
+        sc_ex=np.zeros(sc_o.shape[0], np.int64), sc_mark=np.zeros(n, np.uint8),
+        sc_pair=-np.ones(n, np.int64), sc_g0=np.zeros(n), sc_ge=np.zeros(n),
+        sc_book=np.array([-1, 1, 0, 0], np.int64), sc_touched=np.zeros(3 * n, np.int64),
+        sc_paired=np.zeros(n, np.int64),
+        f_sc=np.zeros((n, 2)),
     )
     assert tuple(d) == S.DATA_FIELDS
     return d, mass
@@ -286,7 +315,10 @@ def build_model(case, scene=None) -> FemModel:
         if not np.all(keep):
             tz.tie = untie(t, keep)
     data, mass = method_arrays(cm, tz, props, dens, shear, kappa_s=ks, kappa_v=kv,
-                               bulk_q1=bv.linear, bulk_q2=bv.quadratic, alive0=~clip)
+                               bulk_q1=bv.linear, bulk_q2=bv.quadratic, alive0=~clip,
+                               self_contact=case.method.self_contact,
+                               penalty_c=SELF_CONTACT_PENALTY_C,
+                               mass_scale=case.time_scaling.mass_factor)
     c_max = float(np.max(data["c_el"]))
     cfg = engine_config(case, seed * 1e-6, c_max)
     x = cm.nodes_um * 1e-6
@@ -414,7 +446,10 @@ def summarise(case, model: FemModel, hist: dict, timing: dict) -> dict:
     out["hourglass_over_internal"] = (last.get("hourglass_J_per_m", 0.0) / ie) if ie else float("nan")
     from cfrpcut.analysis.monitor import force_and_energy_summary
     out.update(force_and_energy_summary(case, scene, hist))
-    out["not_measured"] = "no workpiece self-contact"
+    out["self_contact"] = bool(d["prm"][S.P_SC_ON] > 0.0)
+    out["self_contact_pairs_max"] = int(d["ist"][S.I_SC_PAIRS_MAX])
+    out["self_contact_deepest_um"] = float(d["wacc"][S.W_SC_DEEPEST]) * 1e6
+    out["self_contact_deepest_found_um"] = float(d["wacc"][S.W_SC_DEEPEST_FOUND]) * 1e6
     return out
 
 

@@ -17,15 +17,19 @@ One step, at the new positions x_{n+1} with the half-step velocities v_{n+½}:
    stress, hourglass (stiffness FB form + optional viscous), bulk viscosity (Abaqus' linear
    + quadratic pressure q) in one pass over the elements (`internal_forces`), cohesive
    (`cohesive.cohesive_forces`); gathered per node (race-free, fixed order, `gather4`) and
-   tie-gathered onto the masters; f −= Σ (fe is the internal force);
+   tie-gathered onto the masters; then the workpiece's self-contact, per node
+   (`self_contact.self_contact_forces`, serial, when `method.self_contact`); f −= Σ (fe is
+   the internal force);
 6. energies: the work of each force kind over the step, ½dt (f_n + f_{n+1})·v_{n+½} — the
    exact discrete work of velocity Verlet — cumulative in `wacc`; internal = stress work −
    eroded elastic part, hourglass = hourglass work − eroded hourglass part, cohesive =
-   cohesive work − eroded cohesive part, viscous = bulk-viscosity work;
+   cohesive work − eroded cohesive part, viscous = bulk-viscosity work, self_contact = the
+   self-contact forces' work;
 7. stable step for the physical masses: min over live elements of L/c (L = A/ℓ_max; with
    bulk viscosity × (√(1 + ξ²) − ξ), Abaqus' form) combined with the stiffest cohesive twin
    pair of this step, dt_c = 2/ω (ω² with the frame terms' geometric stiffness,
-   `cohesive.cohesive_forces`), as 1/dt² = 1/dt_e² + 1/dt_c².
+   `cohesive.cohesive_forces`) or the stiffest self-contact pair if stiffer, as
+   1/dt² = 1/dt_e² + 1/dt_c².
 
 All SI, per unit width (N/m, J/m). Passes over elements and nodes run in parallel over fixed
 blocks of BLOCK rows; every global sum adds the blocks' partial sums in block order, so the
@@ -45,10 +49,12 @@ from numba import njit, prange
 
 from cfrpcut.engine.kernels import begin_step, finish_step, should_stop, start_finish, start_prepare
 from cfrpcut.engine.layout import (I_STARTED, I_STEP, P_KT_RATIO, P_PEN_C, O_COHESIVE, O_DAMAGE, O_DT, O_ERODED,
-                                   O_HOURGLASS, O_INTERNAL, O_PLASTIC, O_VISCOUS, S_DT, S_TIME)
+                                   O_HOURGLASS, O_INTERNAL, O_PLASTIC, O_SELF_CONTACT, O_VISCOUS, S_DT,
+                                   S_TIME)
 from cfrpcut.fem.cohesive import cohesive_energy, cohesive_forces
 from cfrpcut.fem.cohesive_mesh import fail_by_connectivity
 from cfrpcut.fem.erosion import live_nodes
+from cfrpcut.fem.self_contact import self_contact_forces
 from cfrpcut.fem.quad import (centre_F, char_length, characteristic_length, element_geometry,
                               mean_derivatives, node_sum, quad_force, store_quad_force)
 from cfrpcut.fem.tie import tie_gather, tie_interpolate
@@ -60,22 +66,32 @@ from cfrpcut.materials.matrix import matrix_elastic_energy, matrix_update_plane
 P_BULK_Q1 = 0          # linear bulk-viscosity coefficient b1
 P_BULK_Q2 = 1          # quadratic bulk-viscosity coefficient b2
 P_HAS_BULK = 2         # 1: bulk viscosity on
-NPRM = 3
+P_SC_ON = 3            # 1: workpiece self-contact on (fem.self_contact)
+P_SC_PEN_C = 4         # its penalty factor c: k = c m_min / dt²
+P_SC_GMAX = 5          # m: deepest penetration it acts on (half a seed)
+P_SC_CELL = 6          # m: its search cell
+P_SC_DT_REF = 7        # s: its reference step, the run's first (set by the first step)
+NPRM = 8
 
 # wacc (float64, cumulative J/m)
-W_STRESS = 0          # W_STRESS..W_COH: the four force kinds, in the order of power4's columns
+W_STRESS = 0          # W_STRESS..W_SC: the five force kinds, in the order of power5's columns
 W_HG = 1
 W_BULK = 2
 W_COH = 3
-W_ER_ELASTIC = 4       # eroded elastic energy of deleted elements
-W_ER_HG = 5            # eroded hourglass energy of deleted elements
-W_ER_COH = 6           # eroded stored energy of cohesive elements failed by connectivity
-W_ER_KE = 7            # kinetic energy of nodes frozen when their last element went
-W_PLASTIC = 8
-W_DAMAGE = 9           # matrix damage release + fibre release + cohesive dissipation
-W_ER_KERNEL = 10       # diagnostic: the kernels' stored-energy formula at deletion (not booked)
-W_ER_CONTACT = 11      # contact springs (penalty + stick) of nodes frozen while touching the tool
-NWACC = 12
+W_SC = 4               # self-contact
+NKIND = 5
+W_ER_ELASTIC = 5       # eroded elastic energy of deleted elements
+W_ER_HG = 6            # eroded hourglass energy of deleted elements
+W_ER_COH = 7           # eroded stored energy of cohesive elements failed by connectivity
+W_ER_KE = 8            # kinetic energy of nodes frozen when their last element went
+W_PLASTIC = 9
+W_DAMAGE = 10          # matrix damage release + fibre release + cohesive dissipation
+W_ER_KERNEL = 11       # diagnostic: the kernels' stored-energy formula at deletion (not booked)
+W_ER_CONTACT = 12      # contact springs (penalty + stick) of nodes frozen while touching the tool
+W_SC_STORED = 13       # self-contact penalty energy ½ Σ k g² now (diagnostic, part of W_SC)
+W_SC_DEEPEST = 14      # deepest effective self-contact penetration g − g0 so far, m
+W_SC_DEEPEST_FOUND = 15  # deepest penetration g of a self-contact pair so far (offset included), m
+NWACC = 16
 
 # ist (int64)
 I_DELETED = 0          # elements deleted so far
@@ -84,7 +100,9 @@ I_FROZEN = 2           # nodes frozen (left without elements)
 I_BAD = 3              # elements deleted because the kernel returned ok = False (inverted)
 I_LAST_DELETE_STEP = 4
 I_COH_FULLY_DAMAGED = 5  # cohesive elements removed at full damage (d = 1 at both points)
-NIST = 6
+I_SC_PAIRS = 6         # self-contact pairs now
+I_SC_PAIRS_MAX = 7     # most self-contact pairs at one step
+NIST = 8
 
 DATA_FIELDS = (
     "m_phys", "quads", "b0", "area0", "gamma0", "k_hg", "c_hgv", "alive", "phase",
@@ -98,6 +116,8 @@ DATA_FIELDS = (
     "props_fibre", "props_matrix", "props_ehm",
     "f_s", "f_h", "f_q", "f_c", "node_live", "was_live",
     "prm", "wacc", "ist", "r_old", "fe_s", "w_el", "wp_el", "frozen_now",
+    "m_in", "sc_edges", "sc_owner", "sc_across", "sc_bond", "sc_ex", "sc_mark", "sc_pair", "sc_g0",
+    "sc_ge", "sc_book", "sc_touched", "sc_paired", "f_sc",
 )
 
 _I_FROZEN_NOW = DATA_FIELDS.index("frozen_now")
@@ -316,45 +336,47 @@ def gather4(fa, fb, fc, ptr, elem, corner, fk, kptr, kelem, kcorner, oa, ob, oc,
 
 
 @njit(cache=True, inline="always")
-def _power_rows(fs, fh, fq, fc, v, lo, hi):
-    """Σ_i f_k[i]·v[i] over rows lo..hi-1 for the four force kinds, in row order."""
+def _power_rows(fs, fh, fq, fc, fk, v, lo, hi):
+    """Σ_i f_k[i]·v[i] over rows lo..hi-1 for the five force kinds, in row order."""
     r0 = 0.0
     r1 = 0.0
     r2 = 0.0
     r3 = 0.0
+    r4 = 0.0
     for i in range(lo, hi):
         r0 += fs[i, 0] * v[i, 0] + fs[i, 1] * v[i, 1]
         r1 += fh[i, 0] * v[i, 0] + fh[i, 1] * v[i, 1]
         r2 += fq[i, 0] * v[i, 0] + fq[i, 1] * v[i, 1]
         r3 += fc[i, 0] * v[i, 0] + fc[i, 1] * v[i, 1]
-    return r0, r1, r2, r3
+        r4 += fk[i, 0] * v[i, 0] + fk[i, 1] * v[i, 1]
+    return r0, r1, r2, r3, r4
 
 
 @njit(cache=True, parallel=True)
-def power4(fs, fh, fq, fc, v, part):
-    """part (nblocks(n), 4): per block of BLOCK nodes, the power Σ_i f_k[i]·v[i] of the four
-    force kinds (stress, hourglass, bulk viscosity, cohesive)."""
+def power5(fs, fh, fq, fc, fk, v, part):
+    """part (nblocks(n), NKIND): per block of BLOCK nodes, the power Σ_i f_k[i]·v[i] of the
+    five force kinds (stress, hourglass, bulk viscosity, cohesive, self-contact)."""
     n = v.shape[0]
     for blk in prange(part.shape[0]):
-        r = _power_rows(fs, fh, fq, fc, v, blk * BLOCK, min(n, (blk + 1) * BLOCK))
-        for k in range(4):
+        r = _power_rows(fs, fh, fq, fc, fk, v, blk * BLOCK, min(n, (blk + 1) * BLOCK))
+        for k in range(NKIND):
             part[blk, k] = r[k]
 
 
 @njit(cache=True, parallel=True)
-def apply_forces(f, fs, fh, fq, fc, v, node_live, active, part):
-    """The node pass that ends the step, per block of BLOCK nodes: f −= the four internal
-    force kinds; part (nblocks(n), 4) their power with v (as `power4`); then the nodes without
-    a live element are stopped and leave contact (v = 0, active = 0)."""
+def apply_forces(f, fs, fh, fq, fc, fk, v, node_live, active, part):
+    """The node pass that ends the step, per block of BLOCK nodes: f −= the five internal
+    force kinds; part (nblocks(n), NKIND) their power with v (as `power5`); then the nodes
+    without a live element are stopped and leave contact (v = 0, active = 0)."""
     n = v.shape[0]
     for blk in prange(part.shape[0]):
         lo = blk * BLOCK
         hi = min(n, (blk + 1) * BLOCK)
         for i in range(lo, hi):
-            f[i, 0] -= fs[i, 0] + fh[i, 0] + fq[i, 0] + fc[i, 0]
-            f[i, 1] -= fs[i, 1] + fh[i, 1] + fq[i, 1] + fc[i, 1]
-        r = _power_rows(fs, fh, fq, fc, v, lo, hi)
-        for k in range(4):
+            f[i, 0] -= fs[i, 0] + fh[i, 0] + fq[i, 0] + fc[i, 0] + fk[i, 0]
+            f[i, 1] -= fs[i, 1] + fh[i, 1] + fq[i, 1] + fc[i, 1] + fk[i, 1]
+        r = _power_rows(fs, fh, fq, fc, fk, v, lo, hi)
+        for k in range(NKIND):
             part[blk, k] = r[k]
         for i in range(lo, hi):
             if not node_live[i]:
@@ -375,7 +397,9 @@ def fem_rhs(x, v, f, active, step, t, dt, out, data):
      cptr, cinc_e, cinc_c,
      t_slaves, t_masters, t_weights, t_mptr, t_mnodes, t_mslave, t_mweight,
      pf, pm, pe, f_s, f_h, f_q, f_c, node_live, was_live,
-     prm, wacc, ist, r_old, fe_s, w_el, wp_el, frozen_now) = data
+     prm, wacc, ist, r_old, fe_s, w_el, wp_el, frozen_now,
+     m_in, sc_edges, sc_owner, sc_across, sc_bond, sc_ex, sc_mark, sc_pair, sc_g0, sc_ge,
+     sc_book, sc_touched, sc_paired, f_sc) = data
     n = x.shape[0]
     m = quads.shape[0]
     # 1. tie: slaves follow the master face (positions at n+1, half-step velocities)
@@ -383,9 +407,9 @@ def fem_rhs(x, v, f, active, step, t, dt, out, data):
         tie_interpolate(x, t_slaves, t_masters, t_weights)
         tie_interpolate(v, t_slaves, t_masters, t_weights)
     # work of last step's forces on this step's motion (first half of the trapezoid)
-    part_p = np.empty((nblocks(n), 4))
-    power4(f_s, f_h, f_q, f_c, v, part_p)
-    for k in range(4):
+    part_p = np.empty((nblocks(n), NKIND))
+    power5(f_s, f_h, f_q, f_c, f_sc, v, part_p)
+    for k in range(NKIND):
         r_old[k] = sum_blocks(part_p, k)
     if dt > 0.0:
         # 2.-3. kinematics and material, with the first half of each element's stress work
@@ -414,6 +438,7 @@ def fem_rhs(x, v, f, active, step, t, dt, out, data):
                         stress[e, k] = 0.0
             ist[I_DELETED] += count
             ist[I_LAST_DELETE_STEP] = step
+            sc_book[1] = 1                # faces exposed: self-contact finds them again
             if cnodes.shape[0] > 0:
                 cohesive_energy(x, cnodes, cstate, cprops, calive, cenergy)
                 calive_old[:] = calive
@@ -455,6 +480,7 @@ def fem_rhs(x, v, f, active, step, t, dt, out, data):
                     wacc[W_ER_COH] += cenergy[c]
                     calive[c] = 0.0
             ist[I_COH_FULLY_DAMAGED] += nfull
+            sc_book[1] = 1
         cohesive_forces(x, cnodes, cstate, cprops, calive, cw2_0, fc, ctrac, cdw, cw2)
         if dt > 0.0:
             for c in range(cnodes.shape[0]):
@@ -465,11 +491,24 @@ def fem_rhs(x, v, f, active, step, t, dt, out, data):
         tie_gather(f_h, t_slaves, t_mptr, t_mnodes, t_mslave, t_mweight)
         tie_gather(f_q, t_slaves, t_mptr, t_mnodes, t_mslave, t_mweight)
         tie_gather(f_c, t_slaves, t_mptr, t_mnodes, t_mslave, t_mweight)
+    w2_sc = 0.0
+    if prm[P_SC_ON] > 0.0:
+        if prm[P_SC_DT_REF] <= 0.0 and dt > 0.0:
+            prm[P_SC_DT_REF] = dt
+        pairs, stored, found, deepest, _, w2_sc = self_contact_forces(
+            x, m_in, m_phys, prm[P_SC_DT_REF], prm[P_SC_PEN_C], prm[P_SC_GMAX], prm[P_SC_CELL],
+            sc_edges, sc_owner, sc_across, sc_bond, quads, ptr, inc_e, alive, calive, sc_ex,
+            sc_mark, sc_pair, sc_g0, sc_ge, sc_book, sc_touched, sc_paired, f_sc)
+        ist[I_SC_PAIRS] = pairs
+        ist[I_SC_PAIRS_MAX] = max(ist[I_SC_PAIRS_MAX], pairs)
+        wacc[W_SC_STORED] = stored
+        wacc[W_SC_DEEPEST] = max(wacc[W_SC_DEEPEST], deepest)
+        wacc[W_SC_DEEPEST_FOUND] = max(wacc[W_SC_DEEPEST_FOUND], found)
     # f −= the internal forces; 6. energies (second half of the trapezoid, with this step's
     # forces); frozen nodes: no element left, out of contact, at rest (their KE is booked above)
-    apply_forces(f, f_s, f_h, f_q, f_c, v, node_live, active, part_p)
+    apply_forces(f, f_s, f_h, f_q, f_c, f_sc, v, node_live, active, part_p)
     if dt > 0.0:
-        for k in range(4):
+        for k in range(NKIND):
             r = sum_blocks(part_p, k)
             wacc[W_STRESS + k] += 0.5 * dt * (r_old[k] + r)
             r_old[k] = r
@@ -477,6 +516,7 @@ def fem_rhs(x, v, f, active, step, t, dt, out, data):
     out[O_HOURGLASS] = wacc[W_HG] - wacc[W_ER_HG]
     out[O_VISCOUS] = wacc[W_BULK]
     out[O_COHESIVE] = wacc[W_COH] - wacc[W_ER_COH]
+    out[O_SELF_CONTACT] = wacc[W_SC]
     out[O_ERODED] = (wacc[W_ER_ELASTIC] + wacc[W_ER_HG] + wacc[W_ER_COH] + wacc[W_ER_KE]
                      + wacc[W_ER_CONTACT])
     out[O_PLASTIC] = wacc[W_PLASTIC]
@@ -486,7 +526,7 @@ def fem_rhs(x, v, f, active, step, t, dt, out, data):
     for blk in range(part_dt.shape[0]):
         if part_dt[blk, 0] < dte:
             dte = part_dt[blk, 0]
-    w2 = 0.0                       # the stiffest cohesive twin pair of this step
+    w2 = w2_sc                     # the stiffest self-contact pair or cohesive twin pair
     for c in range(cw2.shape[0]):
         if cw2[c] > w2:
             w2 = cw2[c]
