@@ -18,7 +18,8 @@ One step, at the new positions x_{n+1} with the half-step velocities v_{n+½}:
    + quadratic pressure q) in one pass over the elements (`internal_forces`), cohesive
    (`cohesive.cohesive_forces`); gathered per node (race-free, fixed order, `gather4`) and
    tie-gathered onto the masters; then the workpiece's self-contact, per node
-   (`self_contact.self_contact_forces`, serial, when `method.self_contact`); f −= Σ (fe is
+   (`self_contact.self_contact_forces` when `method.self_contact`: pairs found in parallel,
+   forces added in node order); f −= Σ (fe is
    the internal force);
 6. energies: the work of each force kind over the step, ½dt (f_n + f_{n+1})·v_{n+½} — the
    exact discrete work of velocity Verlet — cumulative in `wacc`; internal = stress work −
@@ -67,7 +68,7 @@ P_BULK_Q1 = 0          # linear bulk-viscosity coefficient b1
 P_BULK_Q2 = 1          # quadratic bulk-viscosity coefficient b2
 P_HAS_BULK = 2         # 1: bulk viscosity on
 P_SC_ON = 3            # 1: workpiece self-contact on (fem.self_contact)
-P_SC_PEN_C = 4         # its penalty factor c: k = c m_min / dt²
+P_SC_PEN_C = 4         # its penalty factor c: k = c m_min / dt_ref²
 P_SC_GMAX = 5          # m: deepest penetration it acts on (half a seed)
 P_SC_CELL = 6          # m: its search cell
 P_SC_DT_REF = 7        # s: its reference step, the run's first (set by the first step)
@@ -88,7 +89,7 @@ W_PLASTIC = 9
 W_DAMAGE = 10          # matrix damage release + fibre release + cohesive dissipation
 W_ER_KERNEL = 11       # diagnostic: the kernels' stored-energy formula at deletion (not booked)
 W_ER_CONTACT = 12      # contact springs (penalty + stick) of nodes frozen while touching the tool
-W_SC_STORED = 13       # self-contact penalty energy ½ Σ k g² now (diagnostic, part of W_SC)
+W_SC_STORED = 13       # self-contact penalty energy ½ Σ k (g − g0)² now (diagnostic, part of W_SC)
 W_SC_DEEPEST = 14      # deepest effective self-contact penetration g − g0 so far, m
 W_SC_DEEPEST_FOUND = 15  # deepest penetration g of a self-contact pair so far (offset included), m
 NWACC = 16
