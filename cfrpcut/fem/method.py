@@ -317,7 +317,6 @@ def build_model(case, scene=None) -> FemModel:
     data, mass = method_arrays(cm, tz, props, dens, shear, kappa_s=ks, kappa_v=kv,
                                bulk_q1=bv.linear, bulk_q2=bv.quadratic, alive0=~clip,
                                self_contact=case.method.self_contact,
-                               penalty_c=SELF_CONTACT_PENALTY_C,
                                mass_scale=case.time_scaling.mass_factor)
     c_max = float(np.max(data["c_el"]))
     cfg = engine_config(case, seed * 1e-6, c_max)
