@@ -20,13 +20,14 @@ from cfrpcut.fem import step as S
 from cfrpcut.fem.cohesive_mesh import split_interfaces
 from cfrpcut.fem.mesh import EHM, FIBRE, MATRIX, QuadMesh
 from cfrpcut.fem.method import method_arrays
-from cfrpcut.fem.self_contact import candidate_edges, exposed_edges, self_contact_forces
+from cfrpcut.fem.self_contact import B_BUILDS, candidate_edges, contact_state, exposed_edges, self_contact_forces
 from cfrpcut.fem.tie import build_tie
 from cfrpcut.materials import props as P
 from cfrpcut.materials.props import matrix_props, props_from_config
 from cfrpcut.scene.tool import tool_geometry
 
 UM = 1e-6
+SKIN = 0.5 * UM    # the candidate lists' margin (method.SELF_CONTACT_SKIN_SEEDS at a 1 µm seed)
 
 
 def _grid(x0, y0, nx, ny, first=0):
@@ -62,13 +63,11 @@ def _kernel(nodes, quads, alive=None, cnodes=np.zeros((0, 4), np.int64),
     m = np.ones(n)
     fsc = np.zeros((n, 2))
     alive = np.ones(quads.shape[0]) if alive is None else alive
-    ex = np.zeros(o.shape[0], np.int64)
-    state = (-np.ones(n, np.int64), np.zeros(n), np.zeros(n), np.array([-1, 1, 0, 0], np.int64),
-             np.zeros(3 * n, np.int64), np.zeros(n, np.int64))
+    state = tuple(contact_state(n, o.shape[0]).values())
     out = None
     for x in ([before] if before is not None else []) + [nodes]:
-        out = self_contact_forces(x, m, m, 1.0, 0.4, gmax, 2 * UM, e, o, a, b, quads, ptr, inc,
-                                  alive, calive, ex, np.zeros(n, np.uint8), *state, fsc)
+        out = self_contact_forces(x, m, m, 1.0, 0.4, gmax, SKIN, 2 * UM, e, o, a, b, quads, ptr, inc,
+                                  alive, calive, *state, fsc)
     return (out[0], out[1], out[2], out[4]), fsc
 
 
@@ -122,13 +121,11 @@ def test_the_force_is_the_gradient_of_the_penalty_energy():
 
     def call(x, state):
         f = np.zeros((8, 2))
-        out = self_contact_forces(x, m, m, 1.0, 0.4, 0.5 * UM, 2 * UM, e, o, a, b, quads, ptr, inc,
-                                  np.ones(2), np.zeros(0), state[0], np.zeros(8, np.uint8),
-                                  *state[1:], f)
+        out = self_contact_forces(x, m, m, 1.0, 0.4, 0.5 * UM, SKIN, 2 * UM, e, o, a, b, quads, ptr,
+                                  inc, np.ones(2), np.zeros(0), *state, f)
         return out, f
 
-    state = (np.zeros(o.shape[0], np.int64), -np.ones(8, np.int64), np.zeros(8), np.zeros(8),
-             np.array([-1, 1, 0, 0], np.int64), np.zeros(24, np.int64), np.zeros(8, np.int64))
+    state = tuple(contact_state(8, o.shape[0]).values())
     call(scene(0.02), state)                                 # birth: offset −0.02 µm
     x = scene(0.1)
     (pairs, stored, *_), f = call(x, tuple(a_.copy() for a_ in state))
@@ -248,8 +245,10 @@ def _blocks_model(self_contact: bool):
     return st, mass, left
 
 
-def _throw(self_contact: bool, n_steps=700):
+def _throw(self_contact: bool, n_steps=700, skin_um=None):
     st, mass, left = _blocks_model(self_contact)
+    if skin_um is not None:
+        st.method["prm"][S.P_SC_SKIN] = skin_um * UM
     p0 = float(np.sum(mass[left] * st.v[left, 0]))        # momentum of one block
     ke0 = 0.5 * float(np.sum(mass[:, None] * st.v ** 2))
     deepest = 0.0
@@ -301,3 +300,22 @@ def test_without_self_contact_they_pass_through_each_other():
     # no force between them: each block keeps its momentum
     assert float(np.sum(mass[left] * st.v[left, 0])) == pytest.approx(p0, rel=1e-9)
     assert np.max(st.x[left, 0]) > 8.5 * UM + 0.5 * UM           # inside the other block
+
+
+def test_candidate_lists_give_the_same_contact_for_any_skin():
+    """The lists are a superset of every valid pair while no exposed node has moved a third of
+    the skin, and each is in edge order, so the contact must not depend on the skin: a skin of
+    1e-4 µm (lists rebuilt every step), the shipped 0.5 µm and 30 µm (every exposed edge on
+    every node's list, more entries than the lists' capacity: the brute-force search, rebuilt
+    every step) give bit-identical bounces."""
+    runs = {s_um: _throw(True, skin_um=s_um)[0] for s_um in (1e-4, 0.5, 30.0)}
+    ref = runs[30.0]
+    for s_um, st in runs.items():
+        np.testing.assert_array_equal(st.x, ref.x)
+        np.testing.assert_array_equal(st.history_dict()["self_contact_J"],
+                                      ref.history_dict()["self_contact_J"])
+    builds = {s_um: int(st.method["sc_book"][B_BUILDS]) for s_um, st in runs.items()}
+    # 700 steps: every step at the thin skin and the brute force (over capacity); at 0.5 µm the
+    # fastest face node (≲ 2 V0 in the impact) moves 0.17 µm in ≳ 50 steps
+    assert builds[1e-4] == builds[30.0] == 700
+    assert builds[0.5] <= 700 // 50

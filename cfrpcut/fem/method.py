@@ -44,6 +44,9 @@ SLAVE_MASS_FRACTION = 1e-9
 # implementation (Abaqus' general contact sets its own penalty).
 SELF_CONTACT_DEPTH_SEEDS = 0.5
 SELF_CONTACT_CELL_SEEDS = 2.0
+# the candidate lists' margin: kept until an exposed node has moved a third of it (docs/fem.md
+# "Self-contact", the skin measured against the number of list builds)
+SELF_CONTACT_SKIN_SEEDS = 0.5
 SELF_CONTACT_PENALTY_C = 0.1
 
 
@@ -208,7 +211,8 @@ def method_arrays(cm, tz, props: dict, densities: dict, shear: dict, *, kappa_s:
     prm[S.P_SC_PEN_C] = penalty_c
     prm[S.P_SC_GMAX] = SELF_CONTACT_DEPTH_SEEDS * seed_m
     prm[S.P_SC_CELL] = SELF_CONTACT_CELL_SEEDS * seed_m
-    from cfrpcut.fem.self_contact import candidate_edges
+    prm[S.P_SC_SKIN] = SELF_CONTACT_SKIN_SEEDS * seed_m
+    from cfrpcut.fem.self_contact import candidate_edges, contact_state
     sc_e, sc_o, sc_a, sc_b = candidate_edges(quads, phase, (MATRIX, FIBRE), cm.cohesive_nodes,
                                              cm.cohesive_bulk, tie.slaves)
     calive = np.ones(k)
@@ -247,10 +251,7 @@ def method_arrays(cm, tz, props: dict, densities: dict, shear: dict, *, kappa_s:
         fe_s=np.zeros((m, 4, 2)), w_el=np.zeros(m), wp_el=np.zeros(m),
         frozen_now=np.zeros(n, np.uint8),
         m_in=mass * mass_scale, sc_edges=sc_e, sc_owner=sc_o, sc_across=sc_a, sc_bond=sc_b,
-        sc_ex=np.zeros(sc_o.shape[0], np.int64), sc_mark=np.zeros(n, np.uint8),
-        sc_pair=-np.ones(n, np.int64), sc_g0=np.zeros(n), sc_ge=np.zeros(n),
-        sc_book=np.array([-1, 1, 0, 0], np.int64), sc_touched=np.zeros(3 * n, np.int64),
-        sc_paired=np.zeros(n, np.int64),
+        **{f"sc_{k}": a for k, a in contact_state(n, sc_o.shape[0]).items()},
         f_sc=np.zeros((n, 2)),
     )
     assert tuple(d) == S.DATA_FIELDS

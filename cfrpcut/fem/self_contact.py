@@ -8,9 +8,9 @@ faces of a debonded interface press on each other instead of overlapping. Here:
 * **Candidate edges** (`candidate_edges`, once per mesh): every edge of every micro-zone element
   (fibre, matrix) with no tie slave on it, with the element across it (same two nodes) and the
   cohesive element bonded to it, if any.
-* **Exposed** (every step): an edge of a live element with no live element across it and no
-  live cohesive element on it — the free top surface at the start, then every face that
-  deletion or a failed interface opens. An exposed node is a node of an exposed edge.
+* **Exposed** (found again after every deletion): an edge of a live element with no live
+  element across it and no live cohesive element on it — the free top surface at the start,
+  then every face that deletion or a failed interface opens. An exposed node is a node of an exposed edge.
 * **Gap**: an exposed node i inside an element (not its own) penetrates each exposed edge p→q
   of that element by g = (x_i − x_p)·n, n the edge's outward normal (away from the element's
   centre), when −g_max < g < 0 (g_max half a seed: a node deeper than that has come in from
@@ -45,11 +45,17 @@ faces of a debonded interface press on each other instead of overlapping. Here:
   a pressed pair's stored energy would jump with it. The pair's ω² (physical masses) is
   returned for the step's bound, as the cohesive elements' is.
 
+* **Candidate lists** (Verlet lists with a skin s): a valid pair has the node within gmax of
+  the edge's segment p − ½t … q + ½t. Each exposed node lists the exposed edges whose box
+  (that segment's, grown by gmax + s) held it at the build, less those of elements sharing a
+  node with its own; the segment's ends move at most twice as far as the nodes, so the lists
+  hold every valid pair until an exposed node has moved s/3, and are built again then or
+  when the exposed set changes. Lists in edge order: the result does not depend on s.
+
 Forces are returned with the FEM's internal-force sign (the applied force is −fsc), so their
 work is booked like the other force kinds (`step.fem_rhs`) as the `self_contact` energy term.
-Each exposed node's pair is found in parallel (it writes only its own state), the forces are
-added serially in node order: the same sums for any thread count. The per-step cost is a pass
-over the candidate edges, the cell search over the exposed nodes and the pairs.
+The listed nodes' pairs are found in parallel (each writes only its own state), the forces are
+added serially in node order: the same sums for any thread count.
 """
 
 from __future__ import annotations
@@ -190,21 +196,176 @@ def _cell_slot(ci, cj, nh):
     return ((ci * 73856093) ^ (cj * 19349663)) & (nh - 1)
 
 
+# book (int64): the contact's bookkeeping between steps
+B_NE = 0        # exposed edges in ex (−1: not yet found)
+B_DIRTY = 1     # 1: alive or calive changed since (ex and the exposed nodes are found again)
+B_NT = 2        # force rows written last step (listed in touched)
+B_NPD = 3       # nodes in a pair (listed in paired)
+B_NN = 4        # exposed nodes (listed in nodes)
+B_NACT = 5      # exposed nodes with candidates (listed in act, their lists in vptr/vlist)
+B_NREF = 6      # exposed edges on some list (listed in refd)
+B_VALID = 7     # 1: the lists hold (built at xref, no exposed node has moved a third of the skin)
+B_BUILDS = 8    # lists built so far (diagnostic)
+NBOOK = 9
+
+
+def contact_state(n: int, k: int) -> dict:
+    """The per-run state arrays of `self_contact_forces` for n nodes and k candidate edges, in
+    its argument order (ex … refd)."""
+    book = np.zeros(NBOOK, np.int64)
+    book[B_NE] = -1
+    book[B_DIRTY] = 1
+    return dict(ex=np.zeros(k, np.int64), mark=np.zeros(n, np.uint8), pair=-np.ones(n, np.int64),
+                g0=np.zeros(n), ge=np.zeros(n), book=book, touched=np.zeros(3 * n, np.int64),
+                paired=np.zeros(n, np.int64), nodes=np.zeros(n, np.int64), xref=np.zeros((n, 2)),
+                act=np.zeros(n, np.int64), vptr=np.zeros(n + 1, np.int64),
+                vlist=np.zeros(VLIST_PER_NODE * n, np.int64), refd=np.zeros(k, np.int64))
+
+
+# capacity of the candidate lists per node of the mesh (a build that needs more keeps its lists
+# for one step only: correct, slower)
+VLIST_PER_NODE = 8
+# below this many nodes with candidates the pairs are found serially (a parallel region costs
+# ~20 µs to start, docs/performance.md "FEM cutting step on two threads")
+PARALLEL_MIN = 256
+
+
 @njit(cache=True)
-def _node_pair(x, i, edges, owner, quads, ptr, inc, ex, geo, lst, cnt, xmin, ymin, cs, nh, gmax,
-               pair, g0, ge):
-    """Node i's pair this step (module docstring: the valid edge of least |g|, or last step's
-    while it stays valid), its offset and effective penetration updated in place; returns
-    (edge or −1, g, ξ, n_x, n_y)."""
+def _collect_nodes(edges, ex, ne, mark, nodes):
+    """The exposed nodes, in edge order (deterministic), into nodes (marked in mark); their
+    number."""
+    nn = 0
+    for j in range(ne):
+        for s in range(2):
+            i = edges[ex[j], s]
+            if mark[i] != 1:
+                mark[i] = 1
+                nodes[nn] = i
+                nn += 1
+    return nn
+
+
+@njit(cache=True)
+def _listed(xi, yi, i, box, quads, ptr, inc, e):
+    """Whether node i at (xi, yi) goes on the list of an edge of element e with reach box
+    (x0, x1, y0, y1): inside the box, and e shares no node with i's elements."""
+    if not (box[0] <= xi <= box[1] and box[2] <= yi <= box[3]):
+        return False
+    return not _adjacent(quads, ptr, inc, i, e)
+
+
+@njit(cache=True, parallel=True)
+def _build_lists(x, edges, owner, quads, ptr, inc, ex, ne, nodes, nn, reach, cell, act, vptr,
+                 vlist):
+    """Each exposed node's candidate edges (module docstring, "Candidate lists"): the exposed
+    edges j (ascending) whose reach box holds the node and whose element shares no node with
+    the node's own. Returns (active nodes, list entries, the lists' array): act[:nact] the
+    nodes with candidates, in nodes order, their lists lst[vptr[a]:vptr[a + 1]]; lst is vlist
+    where the entries fit, else a new array."""
+    # reach box of each edge: the segment p − ½t … q + ½t (ξ ∈ [−½, 3⁄2]) widened by `reach`
+    box = np.empty((ne, 4))
+    for j in range(ne):
+        p, q = edges[ex[j], 0], edges[ex[j], 1]
+        ax = 1.5 * x[p, 0] - 0.5 * x[q, 0]
+        ay = 1.5 * x[p, 1] - 0.5 * x[q, 1]
+        bx = 1.5 * x[q, 0] - 0.5 * x[p, 0]
+        by = 1.5 * x[q, 1] - 0.5 * x[p, 1]
+        box[j, 0] = min(ax, bx) - reach
+        box[j, 1] = max(ax, bx) + reach
+        box[j, 2] = min(ay, by) - reach
+        box[j, 3] = max(ay, by) + reach
+    xmin = ymin = np.inf                    # the cells' origin: below every box and node
+    for j in range(ne):
+        xmin = min(xmin, box[j, 0])
+        ymin = min(ymin, box[j, 2])
+    for a in range(nn):
+        xmin = min(xmin, x[nodes[a], 0])
+        ymin = min(ymin, x[nodes[a], 1])
+    # cells `cell` wide, hashed into a table of nh ≥ 4 ne slots: fragments flung far from the
+    # cut do not spread the cells (a uniform grid over their box coarsened its cells to hold the
+    # whole cut); colliding cells only add entries the box test rejects
+    nh = 1024
+    while nh < 4 * ne:
+        nh *= 2
+    cnt = np.zeros(nh + 1, np.int64)
+    fill = np.empty(nh, np.int64)
+    lst = np.empty(0, np.int64)
+    for pass_ in range(2):
+        if pass_ == 1:
+            for c in range(nh):
+                cnt[c + 1] += cnt[c]
+            fill[:] = cnt[:-1]
+            lst = np.empty(cnt[nh], np.int64)
+        for j in range(ne):
+            i0 = int((box[j, 0] - xmin) / cell)
+            i1 = int((box[j, 1] - xmin) / cell)
+            j0 = int((box[j, 2] - ymin) / cell)
+            j1 = int((box[j, 3] - ymin) / cell)
+            for cj in range(j0, j1 + 1):
+                for ci in range(i0, i1 + 1):
+                    c = _cell_slot(ci, cj, nh)
+                    if pass_ == 0:
+                        cnt[c + 1] += 1
+                    else:
+                        lst[fill[c]] = j
+                        fill[c] += 1
+    # two passes over the nodes, in parallel (each writes only its own rows): count, then fill
+    count = np.zeros(nn, np.int64)
+    slot = np.empty(nn, np.int64)
+    for a in prange(nn):
+        i = nodes[a]
+        xi, yi = x[i, 0], x[i, 1]
+        c = _cell_slot(int((xi - xmin) / cell), int((yi - ymin) / cell), nh)
+        slot[a] = c
+        k = 0
+        last = -1
+        for r in range(cnt[c], cnt[c + 1]):
+            j = lst[r]
+            if j != last and _listed(xi, yi, i, box[j], quads, ptr, inc, owner[ex[j]]):
+                last = j
+                k += 1
+        count[a] = k
+    nact = 0
+    vptr[0] = 0
+    rank = np.empty(nn, np.int64)
+    for a in range(nn):
+        rank[a] = nact
+        if count[a] > 0:
+            act[nact] = nodes[a]
+            vptr[nact + 1] = vptr[nact] + count[a]
+            nact += 1
+    total = vptr[nact]
+    out = vlist if total <= vlist.shape[0] else np.empty(total, np.int64)
+    for a in prange(nn):
+        if count[a] == 0:
+            continue
+        i = nodes[a]
+        xi, yi = x[i, 0], x[i, 1]
+        c = slot[a]
+        w = vptr[rank[a]]
+        last = -1
+        for r in range(cnt[c], cnt[c + 1]):
+            j = lst[r]
+            if j != last and _listed(xi, yi, i, box[j], quads, ptr, inc, owner[ex[j]]):
+                last = j
+                out[w] = j
+                w += 1
+    return nact, total, out
+
+
+@njit(cache=True)
+def _node_pair(x, i, edges, owner, quads, ex, geo, lst, r0, r1, gmax, pair, g0, ge):
+    """Node i's pair this step among its candidates lst[r0:r1] (module docstring: the valid
+    edge of least |g|, or last step's while it stays valid), its offset and effective
+    penetration updated in place; returns (edge or −1, g, ξ, n_x, n_y)."""
     xi, yi = x[i, 0], x[i, 1]
-    c = _cell_slot(int((xi - xmin) / cs), int((yi - ymin) / cs), nh)
     best = -1
     bg = 0.0
     bxi = 0.0
     bnx = 0.0
     bny = 0.0
     keep = False                        # last step's edge is still a valid pair: stay on it
-    for r in range(cnt[c], cnt[c + 1]):
+    for r in range(r0, r1):
         jj = lst[r]
         # cheapest tests first: most candidates are outside their edge (g ≥ 0) or far off
         dx = xi - geo[jj, 5]
@@ -218,8 +379,7 @@ def _node_pair(x, i, edges, owner, quads, ptr, inc, ex, geo, lst, cnt, xmin, ymi
         if not (XI_MIN <= xi_ <= XI_MAX):
             continue
         k = ex[jj]
-        e = owner[k]
-        if not inside_quad(x, quads, e, xi, yi) or _adjacent(quads, ptr, inc, i, e):
+        if not inside_quad(x, quads, owner[k], xi, yi):
             continue
         if keep:
             continue
@@ -251,41 +411,112 @@ def _node_pair(x, i, edges, owner, quads, ptr, inc, ex, geo, lst, cnt, xmin, ymi
     return best, bg, bxi, bnx, bny
 
 
+@njit(cache=True)
+def _pair_row(a, x, act, edges, owner, quads, ex, geo, lst, vptr, gmax, pair, g0, ge, best_k,
+              res):
+    """The a-th listed node's pair into best_k[a] and res[a] = (g, ξ, n_x, n_y)."""
+    b, bg, bxi, bnx, bny = _node_pair(x, act[a], edges, owner, quads, ex, geo, lst, vptr[a],
+                                      vptr[a + 1], gmax, pair, g0, ge)
+    best_k[a] = b
+    res[a, 0] = bg
+    res[a, 1] = bxi
+    res[a, 2] = bnx
+    res[a, 3] = bny
+
+
+@njit(cache=True)
+def _leave(i, pair, g0, ge):
+    pair[i] = -1
+    g0[i] = 0.0
+    ge[i] = 0.0
+
+
 @njit(cache=True, parallel=True)
-def self_contact_forces(x, m, m_phys, dt_ref, pen_c, gmax, cell, edges, owner, across, bond, quads,
-                        ptr, inc, alive, calive, ex, mark, pair, g0, ge, book, touched, paired,
-                        fsc):
+def self_contact_forces(x, m, m_phys, dt_ref, pen_c, gmax, skin, cell, edges, owner, across, bond,
+                        quads, ptr, inc, alive, calive, ex, mark, pair, g0, ge, book, touched,
+                        paired, nodes, xref, act, vptr, vlist, refd, fsc):
     """Self-contact forces (module docstring) into fsc (n, 2), internal-force sign; m the
-    inertial and m_phys the physical masses, dt_ref the reference step of the penalty. ex (k,)
-    and mark (n,) uint8 (zeros) are scratch; pair (n,) int64 (−1 at the start), g0 and ge (n,)
-    float64 (zeros) the per-node contact state: last step's edge, the offset, the effective
-    penetration. ptr, inc: the node→element incidence. book (4,) int64: the number of exposed
-    edges in ex (−1: not yet found), 1 where alive or calive changed since (ex is found again),
-    the rows of fsc written last step (listed in touched, (3n,)) and the nodes in a pair (listed
-    in paired, (n,)) — so that a step without deletion passes over the exposed nodes only.
+    inertial and m_phys the physical masses, dt_ref the reference step of the penalty, skin the
+    candidate lists' margin. ex … refd: the per-run state (`contact_state`; book's entries
+    `B_*`): the exposed edges, the nodes' pairs (last step's edge, the offset g0, the
+    effective penetration ge), the force rows written and the nodes paired last step, the
+    exposed nodes and their candidate lists with the positions they were built at. A step
+    without deletion whose exposed nodes have moved less than a third of the skin since the
+    lists were built passes over the nodes with candidates only.
     Returns (pairs, stored penalty energy
     ½ Σ k (g − g0)² [J/m], deepest penetration g of a pair [m], deepest effective one g − g0
     [m], exposed edges, the largest ω² of a pair for the physical masses [1/s²])."""
-    for t in range(book[2]):
+    for t in range(book[B_NT]):
         fsc[touched[t], 0] = 0.0
         fsc[touched[t], 1] = 0.0
-    book[2] = 0
-    if book[0] < 0 or book[1] != 0:
-        book[0] = exposed_edges(owner, across, bond, alive, calive, ex)
-        book[1] = 0
-    ne = book[0]
+    book[B_NT] = 0
+    if book[B_NE] < 0 or book[B_DIRTY] != 0:
+        ne = exposed_edges(owner, across, bond, alive, calive, ex)
+        nn = _collect_nodes(edges, ex, ne, mark, nodes)
+        # a node that was in a pair but is no longer exposed leaves it
+        for t in range(book[B_NPD]):
+            if mark[paired[t]] == 0:
+                _leave(paired[t], pair, g0, ge)
+        for a in range(nn):
+            mark[nodes[a]] = 0
+        book[B_NE] = ne
+        book[B_NN] = nn
+        book[B_DIRTY] = 0
+        book[B_VALID] = 0
+    ne = book[B_NE]
+    nn = book[B_NN]
     if ne == 0 or dt_ref <= 0.0:
-        for t in range(book[3]):
-            i = paired[t]
-            pair[i] = -1
-            g0[i] = 0.0
-            ge[i] = 0.0
-        book[3] = 0
+        for t in range(book[B_NPD]):
+            _leave(paired[t], pair, g0, ge)
+        book[B_NPD] = 0
+        book[B_VALID] = 0
         return 0, 0.0, 0.0, 0.0, ne, 0.0
-    # each exposed edge's geometry once per step, one row per edge (the search reads nothing
+    # the lists hold while no exposed node has moved a third of the skin: a pair valid now has
+    # the node within gmax of its edge's segment p − ½t … q + ½t, whose ends move at most twice
+    # as far as the nodes (1.5 dp − 0.5 dq), so node and box have moved apart by < skin
+    if book[B_VALID] != 0:
+        lim = (skin / 3.0) ** 2
+        for a in range(nn):
+            i = nodes[a]
+            dx = x[i, 0] - xref[i, 0]
+            dy = x[i, 1] - xref[i, 1]
+            if dx * dx + dy * dy > lim:
+                book[B_VALID] = 0
+                break
+    lst = vlist
+    if book[B_VALID] == 0:
+        nact, total, lst = _build_lists(x, edges, owner, quads, ptr, inc, ex, ne, nodes, nn,
+                                        gmax + skin, cell, act, vptr, vlist)
+        book[B_NACT] = nact
+        book[B_VALID] = 1 if total <= vlist.shape[0] else 0
+        book[B_BUILDS] += 1
+        for a in range(nn):
+            i = nodes[a]
+            xref[i, 0] = x[i, 0]
+            xref[i, 1] = x[i, 1]
+            mark[i] = 1
+        for a in range(nact):           # a node without candidates has no pair until the next build
+            mark[act[a]] = 0
+        for a in range(nn):
+            if mark[nodes[a]] != 0:
+                mark[nodes[a]] = 0
+                _leave(nodes[a], pair, g0, ge)
+        # the edges on some list (their geometry is needed each step), ascending
+        used = np.zeros(ne, np.uint8)
+        for r in range(total):
+            used[lst[r]] = 1
+        nref = 0
+        for j in range(ne):
+            if used[j] != 0:
+                refd[nref] = j
+                nref += 1
+        book[B_NREF] = nref
+    nact = book[B_NACT]
+    # the listed edges' geometry once per step, one row per edge (the search reads nothing
     # else for the candidates it rejects): t = x_q − x_p, |t|², outward unit normal, x_p
     geo = np.empty((ne, 7))
-    for j in range(ne):
+    for r in range(book[B_NREF]):
+        j = refd[r]
         k = ex[j]
         p = edges[k, 0]
         tx, ty, l2, nx_, ny_ = edge_frame(x, quads, edges, owner, k)
@@ -296,87 +527,34 @@ def self_contact_forces(x, m, m_phys, dt_ref, pen_c, gmax, cell, edges, owner, a
         geo[j, 4] = ny_
         geo[j, 5] = x[p, 0]
         geo[j, 6] = x[p, 1]
-    # exposed nodes, in edge order (deterministic)
-    nodes = np.empty(2 * ne, np.int64)
-    nn = 0
-    for j in range(ne):
-        for s in range(2):
-            i = edges[ex[j], s]
-            if mark[i] != 1:
-                mark[i] = 1
-                nodes[nn] = i
-                nn += 1
-    xmin = ymin = np.inf                    # the cells' origin: below every exposed node
-    for j in range(nn):
-        i = nodes[j]
-        xmin = min(xmin, x[i, 0])
-        ymin = min(ymin, x[i, 1])
-    xmin -= gmax
-    ymin -= gmax
-    # cells `cell` wide, hashed into a table of nh ≥ 4 ne slots: fragments flung far from the
-    # cut do not spread the cells (a uniform grid over their box coarsened its cells to hold the
-    # whole cut: 0.6 ms a step at 1 400 exposed edges); colliding cells only add candidates
-    cs = cell
-    nh = 1024
-    while nh < 4 * ne:
-        nh *= 2
-    cnt = np.zeros(nh + 1, np.int64)
-    for pass_ in range(2):
-        if pass_ == 1:
-            for c in range(nh):
-                cnt[c + 1] += cnt[c]
-            fill = cnt[:-1].copy()
-            lst = np.empty(cnt[nh], np.int64)
-        for j in range(ne):
-            k = ex[j]
-            p, q = edges[k, 0], edges[k, 1]
-            i0 = int((min(x[p, 0], x[q, 0]) - gmax - xmin) / cs)
-            i1 = int((max(x[p, 0], x[q, 0]) + gmax - xmin) / cs)
-            j0 = int((min(x[p, 1], x[q, 1]) - gmax - ymin) / cs)
-            j1 = int((max(x[p, 1], x[q, 1]) + gmax - ymin) / cs)
-            for cj in range(max(j0, 0), j1 + 1):
-                for ci in range(max(i0, 0), i1 + 1):
-                    c = _cell_slot(ci, cj, nh)
-                    if pass_ == 0:
-                        cnt[c + 1] += 1
-                    else:
-                        lst[fill[c]] = j
-                        fill[c] += 1
+    # each listed node's pair (a node reads shared data and writes only its own state and
+    # result row: in parallel where there are many), then the forces in node order, serially
+    # (thread-independent sums)
+    res = np.empty((nact, 4))
+    best_k = np.empty(nact, np.int64)
+    if nact >= PARALLEL_MIN:
+        for a in prange(nact):
+            _pair_row(a, x, act, edges, owner, quads, ex, geo, lst, vptr, gmax, pair, g0, ge,
+                      best_k, res)
+    else:
+        for a in range(nact):
+            _pair_row(a, x, act, edges, owner, quads, ex, geo, lst, vptr, gmax, pair, g0, ge,
+                      best_k, res)
     pairs = 0
     stored = 0.0
     deepest = 0.0
     deepest_eff = 0.0
     w2 = 0.0
-    # a node that was in a pair last step but is no longer exposed leaves it
-    for t in range(book[3]):
-        i = paired[t]
-        if mark[i] == 0:
-            pair[i] = -1
-            g0[i] = 0.0
-            ge[i] = 0.0
-    # each exposed node's pair, in parallel (a node reads shared data and writes only its own
-    # state and result row); then the forces in node order, serially (thread-independent sums)
-    res = np.empty((nn, 4))
-    best_k = np.empty(nn, np.int64)
-    for j in prange(nn):
-        i = nodes[j]
-        b, bg, bxi, bnx, bny = _node_pair(x, i, edges, owner, quads, ptr, inc, ex, geo, lst, cnt,
-                                          xmin, ymin, cs, nh, gmax, pair, g0, ge)
-        best_k[j] = b
-        res[j, 0] = bg
-        res[j, 1] = bxi
-        res[j, 2] = bnx
-        res[j, 3] = bny
     npd = 0
     nt = 0
-    for j in range(nn):
-        best = best_k[j]
+    for a in range(nact):
+        best = best_k[a]
         if best < 0:
             continue
-        i = nodes[j]
+        i = act[a]
         paired[npd] = i
         npd += 1
-        bg, bxi, bnx, bny = res[j, 0], res[j, 1], res[j, 2], res[j, 3]
+        bg, bxi, bnx, bny = res[a, 0], res[a, 1], res[a, 2], res[a, 3]
         geff = ge[i]
         deepest = max(deepest, -bg)
         if geff >= 0.0:
@@ -398,8 +576,6 @@ def self_contact_forces(x, m, m_phys, dt_ref, pen_c, gmax, cell, edges, owner, a
         pairs += 1
         stored += 0.5 * kp * geff * geff
         deepest_eff = max(deepest_eff, -geff)
-    for j in range(nn):
-        mark[nodes[j]] = 0
-    book[2] = nt
-    book[3] = npd
+    book[B_NT] = nt
+    book[B_NPD] = npd
     return pairs, stored, deepest, deepest_eff, ne, w2

@@ -55,7 +55,7 @@ from cfrpcut.engine.layout import (I_STARTED, I_STEP, P_KT_RATIO, P_PEN_C, O_COH
 from cfrpcut.fem.cohesive import cohesive_energy, cohesive_forces
 from cfrpcut.fem.cohesive_mesh import fail_by_connectivity
 from cfrpcut.fem.erosion import live_nodes
-from cfrpcut.fem.self_contact import self_contact_forces
+from cfrpcut.fem.self_contact import B_DIRTY, self_contact_forces
 from cfrpcut.fem.quad import (centre_F, char_length, characteristic_length, element_geometry,
                               mean_derivatives, node_sum, quad_force, store_quad_force)
 from cfrpcut.fem.tie import tie_gather, tie_interpolate
@@ -72,7 +72,8 @@ P_SC_PEN_C = 4         # its penalty factor c: k = c m_min / dt_ref²
 P_SC_GMAX = 5          # m: deepest penetration it acts on (half a seed)
 P_SC_CELL = 6          # m: its search cell
 P_SC_DT_REF = 7        # s: its reference step, the run's first (set by the first step)
-NPRM = 8
+P_SC_SKIN = 8          # m: the margin of its candidate lists
+NPRM = 9
 
 # wacc (float64, cumulative J/m)
 W_STRESS = 0          # W_STRESS..W_SC: the five force kinds, in the order of power5's columns
@@ -118,7 +119,8 @@ DATA_FIELDS = (
     "f_s", "f_h", "f_q", "f_c", "node_live", "was_live",
     "prm", "wacc", "ist", "r_old", "fe_s", "w_el", "wp_el", "frozen_now",
     "m_in", "sc_edges", "sc_owner", "sc_across", "sc_bond", "sc_ex", "sc_mark", "sc_pair", "sc_g0",
-    "sc_ge", "sc_book", "sc_touched", "sc_paired", "f_sc",
+    "sc_ge", "sc_book", "sc_touched", "sc_paired", "sc_nodes", "sc_xref", "sc_act", "sc_vptr",
+    "sc_vlist", "sc_refd", "f_sc",
 )
 
 _I_FROZEN_NOW = DATA_FIELDS.index("frozen_now")
@@ -400,7 +402,8 @@ def fem_rhs(x, v, f, active, step, t, dt, out, data):
      pf, pm, pe, f_s, f_h, f_q, f_c, node_live, was_live,
      prm, wacc, ist, r_old, fe_s, w_el, wp_el, frozen_now,
      m_in, sc_edges, sc_owner, sc_across, sc_bond, sc_ex, sc_mark, sc_pair, sc_g0, sc_ge,
-     sc_book, sc_touched, sc_paired, f_sc) = data
+     sc_book, sc_touched, sc_paired, sc_nodes, sc_xref, sc_act, sc_vptr, sc_vlist, sc_refd,
+     f_sc) = data
     n = x.shape[0]
     m = quads.shape[0]
     # 1. tie: slaves follow the master face (positions at n+1, half-step velocities)
@@ -439,7 +442,7 @@ def fem_rhs(x, v, f, active, step, t, dt, out, data):
                         stress[e, k] = 0.0
             ist[I_DELETED] += count
             ist[I_LAST_DELETE_STEP] = step
-            sc_book[1] = 1                # faces exposed: self-contact finds them again
+            sc_book[B_DIRTY] = 1          # faces exposed: self-contact finds them again
             if cnodes.shape[0] > 0:
                 cohesive_energy(x, cnodes, cstate, cprops, calive, cenergy)
                 calive_old[:] = calive
@@ -481,7 +484,7 @@ def fem_rhs(x, v, f, active, step, t, dt, out, data):
                     wacc[W_ER_COH] += cenergy[c]
                     calive[c] = 0.0
             ist[I_COH_FULLY_DAMAGED] += nfull
-            sc_book[1] = 1
+            sc_book[B_DIRTY] = 1
         cohesive_forces(x, cnodes, cstate, cprops, calive, cw2_0, fc, ctrac, cdw, cw2)
         if dt > 0.0:
             for c in range(cnodes.shape[0]):
@@ -497,9 +500,10 @@ def fem_rhs(x, v, f, active, step, t, dt, out, data):
         if prm[P_SC_DT_REF] <= 0.0 and dt > 0.0:
             prm[P_SC_DT_REF] = dt
         pairs, stored, found, deepest, _, w2_sc = self_contact_forces(
-            x, m_in, m_phys, prm[P_SC_DT_REF], prm[P_SC_PEN_C], prm[P_SC_GMAX], prm[P_SC_CELL],
-            sc_edges, sc_owner, sc_across, sc_bond, quads, ptr, inc_e, alive, calive, sc_ex,
-            sc_mark, sc_pair, sc_g0, sc_ge, sc_book, sc_touched, sc_paired, f_sc)
+            x, m_in, m_phys, prm[P_SC_DT_REF], prm[P_SC_PEN_C], prm[P_SC_GMAX], prm[P_SC_SKIN],
+            prm[P_SC_CELL], sc_edges, sc_owner, sc_across, sc_bond, quads, ptr, inc_e, alive, calive,
+            sc_ex, sc_mark, sc_pair, sc_g0, sc_ge, sc_book, sc_touched, sc_paired, sc_nodes, sc_xref,
+            sc_act, sc_vptr, sc_vlist, sc_refd, f_sc)
         ist[I_SC_PAIRS] = pairs
         ist[I_SC_PAIRS_MAX] = max(ist[I_SC_PAIRS_MAX], pairs)
         wacc[W_SC_STORED] = stored
