@@ -162,6 +162,17 @@ def run(
                        err=True)
         raise typer.Exit(e.exit_code) from None
     typer.echo(f"wrote {path}")
+    for note in _summary_notes(path):
+        typer.echo(f"note: {note}")
+
+
+def _summary_notes(path: Path) -> list[str]:
+    """The result's warnings worth a line on the terminal (`/summary` `damage_note`)."""
+    import h5py
+
+    with h5py.File(path, "r") as f:
+        s = f["summary"].attrs if "summary" in f else {}
+        return [str(s[k]) for k in ("damage_note",) if k in s]
 
 
 @app.command()

@@ -194,6 +194,11 @@ def test_shipped_campaigns_validate():
     for f in sorted((ROOT / "campaigns").glob("*.yaml")):
         camp = load_campaign(f)
         assert len(camp.cases) >= 8, f.name
+    # the paper-2d campaign runs the shipped configs' physics (90°: their deeper micro zone)
+    for c in load_campaign(ROOT / "campaigns" / "paper-2d.yaml").cases:
+        m, t = c.case.method.kind, int(c.case.workpiece.fibre_orientation_deg)
+        own = load_case(ROOT / "configs" / f"{m}-2d-{t}deg.yaml").physics_dict()
+        assert {**c.case.physics_dict(), "name": own["name"]} == own, c.alias
     sens = load_campaign(ROOT / "campaigns" / "sensitivity-2d.yaml")
     ult = {c.alias: c.case.materials.matrix.ultimate_MPa for c in sens.cases}
     # ±20 % of the 120 MPa ultimate stress of the default curve

@@ -134,6 +134,25 @@ def test_run_measures_fields():
     assert out["surface_measured"] is False and out["steady"] is True and "bouncing_back_um" not in out
 
 
+def test_damage_at_the_micro_zone_bottom_is_flagged():
+    """Damage within one spacing of the micro zone's bottom gets the flag and a note (the EHM
+    below cannot fail); damage deeper than one spacing above it, or a monitor that does not
+    know the zone, does not."""
+    from cfrpcut.analysis.monitor import FrameRecord, sph_monitor_for
+    x = np.arange(0.0, 60.0, DX)
+    hist = {"tool_displacement_m": x * 1e-6, "Fc_N_per_mm": np.ones(x.size)}
+    mon = sph_monitor_for({"tool_start_um": np.zeros(2)}, {"micro_zone_depth_um": 30.0, "resolution_um": 1.0})
+    for depth, flagged in ((28.9, False), (29.0, True), (31.5, True)):
+        mon.records[:] = [FrameRecord(1, 10.0, _surface(-1.0), depth)]
+        out = run_measures(mon, hist, SteadyRule(P, TR))
+        assert out["damage_at_micro_zone_bottom"] is flagged
+        assert ("damage_note" in out) is flagged
+    assert "workpiece.micro_zone_depth_um" in out["damage_note"]
+    unknown = SurfaceMonitor(None, {"tool_start_um": np.zeros(2)})
+    unknown.records.append(FrameRecord(1, 10.0, _surface(-1.0), 31.5))
+    assert "damage_at_micro_zone_bottom" not in run_measures(unknown, hist, SteadyRule(P, TR))
+
+
 # --------------------------------------------------------- the stop in the driver, a real engine
 class _Writer:
     def __init__(self):

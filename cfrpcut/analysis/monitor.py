@@ -49,6 +49,8 @@ class SurfaceMonitor:
     measure: object
     scene: dict
     damage_kind: str = ""
+    micro_zone_depth_um: float = float("nan")  # the scene's, for `damage_at_micro_zone_bottom`
+    resolution_um: float = float("nan")
     records: list = field(default_factory=list)
     note: str | None = None
 
@@ -89,7 +91,7 @@ def sph_monitor_for(sc: dict, attrs: dict) -> SurfaceMonitor:
         return (sf.measure_sph_frame(fr, sc, attrs, anchor=anchor[0]),
                 sf.damage_depth_sph_frame(fr, attrs, anchor=anchor[0]))
 
-    return SurfaceMonitor(measure, sc, SPH_DAMAGE_KIND)
+    return SurfaceMonitor(measure, sc, SPH_DAMAGE_KIND, *_zone_bottom(attrs))
 
 
 def fem_monitor(scene_obj, links) -> SurfaceMonitor:
@@ -107,7 +109,13 @@ def fem_monitor(scene_obj, links) -> SurfaceMonitor:
         return (sf.measure_fem_frame(fr, sc, attrs, xe, xa, anchor=anchor),
                 sf.damage_depth_fem_frame(fr, attrs, xe, xa, alive0, anchor=anchor))
 
-    return SurfaceMonitor(measure, sc, FEM_DAMAGE_KIND)
+    return SurfaceMonitor(measure, sc, FEM_DAMAGE_KIND, *_zone_bottom(attrs))
+
+
+def _zone_bottom(attrs) -> tuple[float, float]:
+    """(micro-zone depth below the cutting plane, spacing or seed) from the scene attributes."""
+    return (float(attrs.get("micro_zone_depth_um", float("nan"))),
+            float(attrs.get("resolution_um", float("nan"))))
 
 
 @dataclass(frozen=True)
@@ -223,6 +231,18 @@ def run_measures(monitor: SurfaceMonitor | None, history: dict, rule: SteadyRule
         dd = monitor.records[-1].damage_depth_um
         out["damage_depth_um"] = dd
         out["damage_depth_kind"] = monitor.damage_kind
+        # damage within one spacing of the micro zone's bottom: the depth is then bounded by the
+        # zone, and the EHM below (which cannot fail) may shape the cut — at 90° a 30 µm zone
+        # debonds to its bottom and its fibres snap at the tie (docs/fem.md "Micro-zone depth")
+        mz = monitor.micro_zone_depth_um
+        if np.isfinite(mz) and np.isfinite(dd):
+            tol = monitor.resolution_um if np.isfinite(monitor.resolution_um) else 0.0
+            at_bottom = bool(dd >= mz - tol)
+            out["damage_at_micro_zone_bottom"] = at_bottom
+            if at_bottom:
+                out["damage_note"] = (f"damage reached the micro zone's bottom ({mz:g} µm below the cutting plane): "
+                                      "damage_depth_um is a lower bound, and the EHM below, which cannot fail, may "
+                                      "shape the cut; a deeper workpiece.micro_zone_depth_um shows whether it does")
         if monitor.note:
             out["surface_note"] = monitor.note
     else:
