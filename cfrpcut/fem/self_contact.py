@@ -254,6 +254,22 @@ def _listed(xi, yi, i, box, quads, ptr, inc, e):
     return not _adjacent(quads, ptr, inc, i, e)
 
 
+@njit(cache=True)
+def _scan_cell(xi, yi, i, lst, r0, r1, box, quads, ptr, inc, owner, ex, out, w):
+    """The edges of one cell's entries lst[r0:r1] that list node i (`_listed`; an edge entered
+    twice in a row counted once), written to out[w:] when w ≥ 0; their number."""
+    k = 0
+    last = -1
+    for r in range(r0, r1):
+        j = lst[r]
+        if j != last and _listed(xi, yi, i, box[j], quads, ptr, inc, owner[ex[j]]):
+            last = j
+            if w >= 0:
+                out[w + k] = j
+            k += 1
+    return k
+
+
 @njit(cache=True, parallel=True)
 def _build_lists(x, edges, owner, quads, ptr, inc, ex, ne, nodes, nn, reach, cell, act, vptr,
                  vlist):
@@ -317,14 +333,8 @@ def _build_lists(x, edges, owner, quads, ptr, inc, ex, ne, nodes, nn, reach, cel
         xi, yi = x[i, 0], x[i, 1]
         c = _cell_slot(int((xi - xmin) / cell), int((yi - ymin) / cell), nh)
         slot[a] = c
-        k = 0
-        last = -1
-        for r in range(cnt[c], cnt[c + 1]):
-            j = lst[r]
-            if j != last and _listed(xi, yi, i, box[j], quads, ptr, inc, owner[ex[j]]):
-                last = j
-                k += 1
-        count[a] = k
+        count[a] = _scan_cell(xi, yi, i, lst, cnt[c], cnt[c + 1], box, quads, ptr, inc, owner, ex,
+                              count, -1)
     nact = 0
     vptr[0] = 0
     rank = np.empty(nn, np.int64)
@@ -342,14 +352,8 @@ def _build_lists(x, edges, owner, quads, ptr, inc, ex, ne, nodes, nn, reach, cel
         i = nodes[a]
         xi, yi = x[i, 0], x[i, 1]
         c = slot[a]
-        w = vptr[rank[a]]
-        last = -1
-        for r in range(cnt[c], cnt[c + 1]):
-            j = lst[r]
-            if j != last and _listed(xi, yi, i, box[j], quads, ptr, inc, owner[ex[j]]):
-                last = j
-                out[w] = j
-                w += 1
+        _scan_cell(xi, yi, i, lst, cnt[c], cnt[c + 1], box, quads, ptr, inc, owner, ex, out,
+                   vptr[rank[a]])
     return nact, total, out
 
 
