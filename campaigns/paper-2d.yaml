@@ -13,13 +13,7 @@ base:
     spacing_um: 1.0
 sweep:
   grid:
+    workpiece.fibre_orientation_deg: [0, 45, 90, 135]
     # switching method.kind replaces the whole method block: FEM starts from its own
     # defaults (seed_um 1.0, cfl 0.8, hourglass, bulk viscosity)
     method.kind: [sph, fem]
-  cases:
-    - {label: theta-0, workpiece.fibre_orientation_deg: 0}
-    - {label: theta-45, workpiece.fibre_orientation_deg: 45}
-    # 60 µm deep, not the rule's 30, as configs/*-2d-90deg.yaml: at 30 µm the interfaces
-    # debond to the zone's bottom and the fibres snap at the tie (docs/fem.md "Micro-zone depth")
-    - {label: theta-90, workpiece.fibre_orientation_deg: 90, workpiece.micro_zone_depth_um: 60}
-    - {label: theta-135, workpiece.fibre_orientation_deg: 135}

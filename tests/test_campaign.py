@@ -194,7 +194,7 @@ def test_shipped_campaigns_validate():
     for f in sorted((ROOT / "campaigns").glob("*.yaml")):
         camp = load_campaign(f)
         assert len(camp.cases) >= 8, f.name
-    # the paper-2d campaign runs the shipped configs' physics (90°: their deeper micro zone)
+    # the paper-2d campaign runs the shipped configs' physics
     for c in load_campaign(ROOT / "campaigns" / "paper-2d.yaml").cases:
         m, t = c.case.method.kind, int(c.case.workpiece.fibre_orientation_deg)
         own = load_case(ROOT / "configs" / f"{m}-2d-{t}deg.yaml").physics_dict()

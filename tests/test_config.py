@@ -83,6 +83,15 @@ def test_derived_cut_length_and_micro_zone(theta):
     assert c.workpiece.micro_zone_depth_um == rules.micro_zone_depth_um(theta, 15.0)
 
 
+def test_micro_zone_depth_is_at_least_the_design_rule():
+    """DESIGN "Micro zone": at least max(2 × depth of cut, d(θ)) at every θ; 60 µm at 90°
+    (docs/fem.md "Micro-zone depth"), the rule's 30 µm at 0° and 45°, 48 µm at 135°."""
+    for theta in range(0, 180, 5):
+        assert rules.micro_zone_depth_um(theta, 15.0) >= max(30.0, rules.damage_depth_um(theta))
+    assert [rules.micro_zone_depth_um(t, 15.0) for t in (0, 45, 90, 135, 180)] == [30, 30, 60, 48, 30]
+    assert rules.micro_zone_depth_um(90, 40.0) == 80.0  # twice a deep cut wins
+
+
 def test_cut_length_at_zero_by_hand():
     # 15 (transient) + 2 × 30 (p(0) = 30 µm) + 5 / tan 10° + 10 (window)
     c = case()

@@ -138,8 +138,8 @@ class Workpiece(Block):
                     "centre there")
     micro_zone_depth_um: float | None = Field(
         None, gt=0.0, le=1000.0,
-        description="resolved zone below the cutting plane; null = max(2 × depth of cut, d(θ)) "
-                    "(DESIGN 'Micro zone')")
+        description="resolved zone below the cutting plane; null = max(2 × depth of cut, z(θ)), "
+                    "z = 12/24/60/48 µm at 0/45/90/135° (rules.micro_zone_depth_um)")
     ahead_um: float = Field(
         rules.AHEAD_OF_TOOL_UM, gt=0.0, le=1000.0,
         description="workpiece length ahead of the tool's final position (room for the 0° "

@@ -32,9 +32,19 @@ def damage_depth_um(theta_deg: float) -> float:
     return float(np.interp(t, DAMAGE_DEPTH_TABLE_DEG, DAMAGE_DEPTH_TABLE_UM))
 
 
+# The micro zone's depth table: d(θ), but 60 µm at 90° (DESIGN asks for at least d). With
+# d(90°) = 24 µm (a 30 µm zone) the 90° interfaces debond down to the tie and the fibres snap
+# there; at 60 µm nothing is deleted within 33 µm of the zone's bottom (docs/fem.md
+# "Micro-zone depth"). Measured at 0/45/90/135° only; linear between, so deeper, not shallower,
+# than d(θ) near 90°.
+MICRO_ZONE_DEPTH_TABLE_UM = (12.0, 24.0, 60.0, 48.0, 12.0)
+
+
 def micro_zone_depth_um(theta_deg: float, depth_of_cut_um: float) -> float:
-    """Depth of the resolved zone below the cutting plane: max(2 × depth of cut, d(θ))."""
-    return max(2.0 * depth_of_cut_um, damage_depth_um(theta_deg))
+    """Depth of the resolved zone below the cutting plane: max(2 × depth of cut, z(θ)), z the
+    table above (≥ d(θ), DESIGN "Micro zone")."""
+    t = float(theta_deg) % 180.0
+    return max(2.0 * depth_of_cut_um, float(np.interp(t, DAMAGE_DEPTH_TABLE_DEG, MICRO_ZONE_DEPTH_TABLE_UM)))
 
 
 def layer_period_2d_um(fibre_diameter_um: float, volume_fraction: float) -> float:
