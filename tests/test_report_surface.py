@@ -107,6 +107,46 @@ def test_attached_chip_curled_over_surface_is_not_the_surface():
     assert m.bouncing_back_um == pytest.approx(2.0, abs=1e-9)
 
 
+def test_chip_curled_over_surface_stays_out_when_the_walk_crosses_gaps_over_workpiece():
+    # the same scene with the uncut mask: the chip started above the cutting plane
+    ys = TOOL_Y + 2.0
+    wp = workpiece(ys)
+    chip = np.vstack([block(TOOL_X, TOOL_X + 2.0, 12.0, TOP), block(30.0, TOOL_X + 2.0, 14.0, 12.0),
+                      block(30.0, 32.0, 12.0, ys + 2.0 * S)])
+    pos = np.vstack([wp, chip])
+    uncut = np.r_[np.ones(wp.shape[0], bool), np.zeros(chip.shape[0], bool)]
+    m = measure_sph(pos, S, bottom_anchor(pos, 0.75), tool_x_um=TOOL_X, tool_y_um=TOOL_Y, top_um=TOP,
+                    clearance_deg=GAMMA, expected_bouncing_back_um=R_EDGE, uncut=uncut)
+    assert m.bouncing_back_um == pytest.approx(2.0, abs=1e-9)
+
+
+def test_layer_lifted_over_a_subsurface_crack_is_the_surface():
+    # a crack one particle row high, 6 µm below the machined surface, under the whole window;
+    # the layer above it stays attached to the uncut material near the tool
+    bb = 2.7
+    ys = TOOL_Y + bb
+    y_crack = ys - 6.0
+    pos = workpiece(ys)
+    row = (np.abs(pos[:, 1] - (y_crack - 0.5 * S)) < 0.25 * S) & (pos[:, 0] < TOOL_X - 5.0)
+    pos = pos[~row]
+    anchor = bottom_anchor(pos, 0.75)
+    assert connected_to(link_components(pos, 1.5 * S), anchor).all()
+    uncut = np.ones(pos.shape[0], bool)  # all of it stayed below the cutting plane
+    m = measure_sph(pos, S, anchor, tool_x_um=TOOL_X, tool_y_um=TOOL_Y, top_um=TOP,
+                    clearance_deg=GAMMA, expected_bouncing_back_um=R_EDGE, uncut=uncut)
+    assert m.bouncing_back_um == pytest.approx(bb, abs=1e-9)
+    # without it the walk ends at the crack: the lower crack face, one row under the crack
+    crack_face = measure_sph(pos, S, anchor, tool_x_um=TOOL_X, tool_y_um=TOOL_Y, top_um=TOP,
+                             clearance_deg=GAMMA, expected_bouncing_back_um=R_EDGE)
+    assert crack_face.mean_surface_um == pytest.approx(y_crack - S, abs=1e-9)
+    # a layer of mostly chip material (above the cutting plane at the start) ends the walk
+    top_layer = pos[:, 1] > y_crack
+    mostly_chip = uncut & ~(top_layer & (pos[:, 1] > y_crack + 2.0 * S))
+    m2 = measure_sph(pos, S, anchor, tool_x_um=TOOL_X, tool_y_um=TOOL_Y, top_um=TOP,
+                     clearance_deg=GAMMA, expected_bouncing_back_um=R_EDGE, uncut=mostly_chip)
+    assert m2.mean_surface_um == pytest.approx(y_crack - S, abs=1e-9)
+
+
 def test_window_moves_back_when_bouncing_back_exceeds_expected():
     bb = 2.7
     pos = workpiece(TOOL_Y + bb)

@@ -83,13 +83,14 @@ def sph_monitor(scene_obj) -> SurfaceMonitor:
 
 def sph_monitor_for(sc: dict, attrs: dict) -> SurfaceMonitor:
     """Monitor of SPH frames given the scene's `tool_start_um` (sc) and its attributes."""
-    anchor = []  # the first frame's (frame 0): the fixed bottom layer (surface.frame_anchor)
+    first = []  # frame 0's anchor (the fixed bottom layer, surface.frame_anchor) and uncut mask
 
     def measure(fr):
-        if not anchor:
-            anchor.append(sf.frame_anchor(fr, attrs))
-        return (sf.measure_sph_frame(fr, sc, attrs, anchor=anchor[0]),
-                sf.damage_depth_sph_frame(fr, attrs, anchor=anchor[0]))
+        if not first:
+            first.append((sf.frame_anchor(fr, attrs), sf.uncut_mask(fr, attrs)))
+        anchor, uncut = first[0]
+        return (sf.measure_sph_frame(fr, sc, attrs, anchor=anchor, uncut=uncut),
+                sf.damage_depth_sph_frame(fr, attrs, anchor=anchor))
 
     return SurfaceMonitor(measure, sc, SPH_DAMAGE_KIND, *_zone_bottom(attrs))
 
@@ -99,14 +100,15 @@ def fem_monitor(scene_obj, links) -> SurfaceMonitor:
     the frame: the intact cohesive elements and the tie triples (`surface.measure_fem_frame`)."""
     sc, attrs = {"tool_start_um": np.asarray(scene_obj.tool_start_um, dtype=np.float64)}, scene_obj.summary()
 
-    first = []  # frame 0's elements present at the start and anchor (surface.frame_anchor)
+    first = []  # frame 0's elements present at the start, anchor (surface.frame_anchor), uncut mask
 
     def measure(fr):
         xe, xa = links()
         if not first:
-            first.append((np.asarray(fr["element_alive"], bool).copy(), sf.frame_anchor(fr, attrs)))
-        alive0, anchor = first[0]
-        return (sf.measure_fem_frame(fr, sc, attrs, xe, xa, anchor=anchor),
+            first.append((np.asarray(fr["element_alive"], bool).copy(), sf.frame_anchor(fr, attrs),
+                          sf.uncut_mask(fr, attrs)))
+        alive0, anchor, uncut = first[0]
+        return (sf.measure_fem_frame(fr, sc, attrs, xe, xa, anchor=anchor, uncut=uncut),
                 sf.damage_depth_fem_frame(fr, attrs, xe, xa, alive0, anchor=anchor))
 
     return SurfaceMonitor(measure, sc, FEM_DAMAGE_KIND, *_zone_bottom(attrs))

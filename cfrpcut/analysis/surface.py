@@ -15,7 +15,9 @@ surface, +y out of it; frames store metres: multiply `position_m` by 1e6).
   (SPH: half the spacing, the particle's extent above its centre; FEM: 0). With `max_gap_um`
   the top is that of the column walked up from the bin's lowest node until the first
   vertical gap > max_gap_um, so a chip curled back over the surface (still attached far
-  ahead) is not taken for the surface.
+  ahead) is not taken for the surface; given which nodes started below the cutting plane
+  (`uncut`), the walk goes on across a gap over workpiece material, so a layer lifted over
+  a subsurface crack is (`lowest_run_mask`).
 - **Window**: `window_um` (10 µm) long, ending `flank_contact_length_um(bb, γ)` behind the
   edge (the recovered surface touches the flank over that length), re-placed with the
   measured bb when it exceeds the expected one.
@@ -46,6 +48,11 @@ DAMAGE_THRESHOLD = 0.5
 #: DESIGN.md "Scenes"); left out of the column walk, a coarse EHM mesh below the micro zone
 #: (node gaps of several micro seeds) cannot end the walk before it reaches the micro zone
 EHM_PHASE = 2
+#: the column walk goes on across a gap when at least this fraction of the run above it
+#: started below the cutting plane (`lowest_run_mask`): a majority, so that a few uncut
+#: nodes torn off with a chip do not make it workpiece, nor a few ploughed-under chip
+#: nodes a lifted layer chip
+UNCUT_RUN_FRACTION = 0.5
 
 
 # --- connectivity -----------------------------------------------------------------------
@@ -228,10 +235,15 @@ def measuring_window_um(tool_x_um: float, flank_contact_um: float,
 
 
 def lowest_run_mask(pos_um, nodes, x_lo_um: float, x_hi_um: float, bin_um: float,
-                    max_gap_um: float | None) -> np.ndarray:
+                    max_gap_um: float | None, uncut=None) -> np.ndarray:
     """Mask of `nodes` in [x_lo, x_hi) that belong to the lowest contiguous run of their x-bin:
     walking up from the bin's lowest node, every node up to the first vertical gap larger
-    than max_gap_um (all of the bin's nodes when max_gap_um is None). µm."""
+    than max_gap_um (all of the bin's nodes when max_gap_um is None). µm.
+
+    uncut: mask of the nodes that started below the cutting plane. With it, the walk goes on
+    across a gap when the run above it is workpiece (at least UNCUT_RUN_FRACTION of its
+    nodes uncut): a layer lifted over a subsurface crack is still the machined surface; a
+    chip curled back over the surface (material from above the cutting plane) is not."""
     pos = np.asarray(pos_um, dtype=np.float64)
     sel = np.nonzero(np.asarray(nodes, bool) & (pos[:, 0] >= x_lo_um) & (pos[:, 0] < x_hi_um))[0]
     out = np.zeros(pos.shape[0], bool)
@@ -246,30 +258,37 @@ def lowest_run_mask(pos_um, nodes, x_lo_um: float, x_hi_um: float, bin_um: float
     bs, ys = b[order], y[order]
     same = np.zeros(sel.size, bool)
     same[1:] = bs[1:] == bs[:-1]
-    gap = np.zeros(sel.size, np.int64)
-    gap[1:] = (np.diff(ys) > max_gap_um) & same[1:]
-    cg = np.cumsum(gap)
-    first = np.zeros(sel.size, np.int64)  # index of the first node of each node's bin
-    starts = np.nonzero(~same)[0]
-    first[starts] = starts
-    first = np.maximum.accumulate(first)
-    out[sel[order[cg == cg[first]]]] = True
+    # run id per node (in walk order): a new run at every bin start and every gap
+    new_run = ~same
+    new_run[1:] |= np.diff(ys) > max_gap_um
+    run = np.cumsum(new_run) - 1
+    first_run = np.maximum.accumulate(np.where(~same, run, 0))  # the bin's lowest run
+    if uncut is None:
+        keep = run == first_run
+    else:
+        frac = (np.bincount(run, weights=np.asarray(uncut, bool)[sel[order]].astype(np.float64))
+                / np.bincount(run))
+        stop = frac < UNCUT_RUN_FRACTION
+        stop[run[~same]] = False  # the lowest run of a bin is always the workpiece's
+        n_stop = np.cumsum(stop)  # runs that end a walk, counted up to and including each run
+        keep = n_stop[run] == n_stop[first_run]
+    out[sel[order[keep]]] = True
     return out
 
 
 def surface_profile(pos_um, bulk, x_lo_um: float, x_hi_um: float, bin_um: float,
-                    offset_um: float, max_gap_um: float | None = None):
+                    offset_um: float, max_gap_um: float | None = None, uncut=None):
     """y_surface per x-bin in [x_lo, x_hi] (µm): top of the `bulk` nodes + offset.
 
     Returns (bin centres (nb,), y_surface (nb,)), NaN in empty bins. With max_gap_um the
     top is that of the column walked up from the bin's lowest node to the first vertical
-    gap larger than max_gap_um (`lowest_run_mask`).
+    gap larger than max_gap_um, or on across it over workpiece (`lowest_run_mask`, `uncut`).
     """
     pos = np.asarray(pos_um, dtype=np.float64)
     nb = max(1, int(round((x_hi_um - x_lo_um) / bin_um)))
     width = (x_hi_um - x_lo_um) / nb
     centres = x_lo_um + width * (np.arange(nb) + 0.5)
-    member = lowest_run_mask(pos, bulk, x_lo_um, x_hi_um, width, max_gap_um)
+    member = lowest_run_mask(pos, bulk, x_lo_um, x_hi_um, width, max_gap_um, uncut)
     ys = np.full(nb, -np.inf)
     b = np.clip(np.floor((pos[member, 0] - x_lo_um) / width).astype(np.int64), 0, nb - 1)
     np.maximum.at(ys, b, pos[member, 1])
@@ -293,7 +312,8 @@ class SurfaceMeasure:
 def measure_surface(pos_um, bulk, *, tool_x_um: float, tool_y_um: float, top_um: float,
                     clearance_deg: float, expected_bouncing_back_um: float, bin_um: float,
                     offset_um: float, max_gap_um: float | None = None,
-                    window_um: float = MEASURING_WINDOW_UM, x_min_um: float | None = None) -> SurfaceMeasure:
+                    window_um: float = MEASURING_WINDOW_UM, x_min_um: float | None = None,
+                    uncut=None) -> SurfaceMeasure:
     """Bouncing back and actual depth of cut from nodes already classified as bulk.
 
     tool_x_um, tool_y_um: the tool's lowest point (reference point of the tool profile);
@@ -305,7 +325,7 @@ def measure_surface(pos_um, bulk, *, tool_x_um: float, tool_y_um: float, top_um:
     m = None
     for _ in range(3):
         win = measuring_window_um(tool_x_um, flank_contact_length_um(bb_used, clearance_deg), window_um)
-        _, ys = surface_profile(pos_um, bulk, win[0], win[1], bin_um, offset_um, max_gap_um)
+        _, ys = surface_profile(pos_um, bulk, win[0], win[1], bin_um, offset_um, max_gap_um, uncut)
         ok = np.isfinite(ys)
         valid = bool(ok.any()) and (x_min_um is None or win[0] >= x_min_um)
         mean = float(np.mean(ys[ok])) if ok.any() else float("nan")
@@ -320,10 +340,11 @@ def measure_sph(pos_um, spacing_um: float, anchor, *, tool_x_um: float, tool_y_u
                 top_um: float, clearance_deg: float, expected_bouncing_back_um: float,
                 alive=None, link_factor: float = LINK_FACTOR, bin_factor: float = BIN_FACTOR,
                 window_um: float = MEASURING_WINDOW_UM, x_min_um: float | None = None,
-                eligible=None) -> SurfaceMeasure:
+                eligible=None, uncut=None) -> SurfaceMeasure:
     """SPH frame: connectivity by distance (link_factor × spacing), offset ½ spacing.
     eligible: mask of the nodes that may form the surface (default all; the frame adapters
-    leave out EHM, EHM_PHASE); every node takes part in the connectivity."""
+    leave out EHM, EHM_PHASE); every node takes part in the connectivity. uncut: the nodes
+    that started below the cutting plane (`lowest_run_mask`)."""
     link = link_factor * spacing_um
     labels = link_components(pos_um, link, alive)
     bulk = connected_to(labels, anchor)
@@ -332,13 +353,13 @@ def measure_sph(pos_um, spacing_um: float, anchor, *, tool_x_um: float, tool_y_u
     return measure_surface(pos_um, bulk, tool_x_um=tool_x_um, tool_y_um=tool_y_um, top_um=top_um,
                            clearance_deg=clearance_deg, expected_bouncing_back_um=expected_bouncing_back_um,
                            bin_um=bin_factor * spacing_um, offset_um=0.5 * spacing_um, max_gap_um=link,
-                           window_um=window_um, x_min_um=x_min_um)
+                           window_um=window_um, x_min_um=x_min_um, uncut=uncut)
 
 
 def measure_fem(pos_um, elements, alive_elements, anchor, *, element_size_um: float, tool_x_um: float,
                 tool_y_um: float, top_um: float, clearance_deg: float, expected_bouncing_back_um: float,
                 window_um: float = MEASURING_WINDOW_UM, x_min_um: float | None = None,
-                eligible=None) -> SurfaceMeasure:
+                eligible=None, uncut=None) -> SurfaceMeasure:
     """FEM frame: connectivity by shared nodes of live elements, offset 0, bins of one element
     size, column gap 1.5 element sizes (a node column of an intact mesh has gaps of one; hence
     `eligible`, as in `measure_sph`, to leave out a coarser EHM mesh below)."""
@@ -349,7 +370,7 @@ def measure_fem(pos_um, elements, alive_elements, anchor, *, element_size_um: fl
     return measure_surface(pos_um, bulk, tool_x_um=tool_x_um, tool_y_um=tool_y_um, top_um=top_um,
                            clearance_deg=clearance_deg, expected_bouncing_back_um=expected_bouncing_back_um,
                            bin_um=element_size_um, offset_um=0.0, max_gap_um=LINK_FACTOR * element_size_um,
-                           window_um=window_um, x_min_um=x_min_um)
+                           window_um=window_um, x_min_um=x_min_um, uncut=uncut)
 
 
 def recovery_converged(tool_travel_um, mean_surface_um, travel_um: float = RECOVERY_TRAVEL_UM,
@@ -414,7 +435,7 @@ def frame_anchor(frame, scene_attrs, select=None) -> np.ndarray:
     return alive & (pos[:, 1] <= pos[alive, 1].min() + float(scene_attrs["resolution_um"]))
 
 
-def measure_sph_frame(frame, scene, scene_attrs, select=None, anchor=None) -> SurfaceMeasure:
+def measure_sph_frame(frame, scene, scene_attrs, select=None, anchor=None, uncut=None) -> SurfaceMeasure:
     """`measure_sph` on one result frame (read_result(...).frames[i], .scene, .scene_attrs).
 
     Spacing `resolution_um`; the tool's lowest point at tool_x_of_frame_um and the height of
@@ -422,7 +443,8 @@ def measure_sph_frame(frame, scene, scene_attrs, select=None, anchor=None) -> Su
     radius; the window must lie after the transient (x ≥ tool_contact_x_um + depth_um);
     anchor = the particles within one spacing of the lowest (`frame_anchor`), or the mask
     given (frame 0's: `frame_anchor` says why). `select`: a mask of the nodes to analyse
-    (e.g. the SPH particles when FE nodes share the frame).
+    (e.g. the SPH particles when FE nodes share the frame). uncut: the nodes that started
+    below the cutting plane (`uncut_mask` of frame 0), for the column walk.
     """
     pos, alive, s, anchor = _sph_frame_arrays(frame, scene_attrs, select, anchor)
     return measure_sph(pos, s, anchor, tool_x_um=tool_x_of_frame_um(frame, scene),
@@ -430,7 +452,14 @@ def measure_sph_frame(frame, scene, scene_attrs, select=None, anchor=None) -> Su
                        clearance_deg=float(scene_attrs["clearance_deg"]),
                        expected_bouncing_back_um=float(scene_attrs["edge_radius_um"]), alive=alive,
                        x_min_um=float(scene_attrs["tool_contact_x_um"]) + float(scene_attrs["depth_um"]),
-                       eligible=_not_ehm(frame))
+                       eligible=_not_ehm(frame), uncut=uncut)
+
+
+def uncut_mask(frame0, scene_attrs) -> np.ndarray:
+    """Nodes of frame 0 (the initial positions) at or below `cutting_plane_y_um`: the material
+    the tool leaves in the workpiece (`lowest_run_mask`; the chip's complement, report.chip)."""
+    y0 = np.asarray(frame0["position_m"], dtype=np.float64)[:, 1] * 1e6
+    return y0 <= float(scene_attrs["cutting_plane_y_um"])
 
 
 def _not_ehm(frame):
@@ -479,7 +508,7 @@ def _fem_anchor(frame, scene_attrs, el, ea, anchor):
 
 
 def measure_fem_frame(frame, scene, scene_attrs, extra_elements=None, extra_alive=None,
-                      anchor=None) -> SurfaceMeasure:
+                      anchor=None, uncut=None) -> SurfaceMeasure:
     """`measure_fem` on one FEM result frame (`elements`, `element_alive`, `position_m`).
 
     extra_elements (k, ≤ 4) with extra_alive (k,): further node links of the connectivity —
@@ -488,7 +517,7 @@ def measure_fem_frame(frame, scene, scene_attrs, extra_elements=None, extra_aliv
     cohesive elements and tied to the EHM zone) are not connected to the bottom anchor.
     Element size `resolution_um`; tool, top, window and anchor as in `measure_sph_frame`
     (anchor: the nodes of live elements within one element size of the lowest, `frame_anchor`,
-    or the mask given)."""
+    or the mask given; uncut as there)."""
     pos = np.asarray(frame["position_m"], dtype=np.float64)[:, :2] * 1e6
     el, ea, links, alive = fem_links(frame, extra_elements, extra_alive)
     h = float(scene_attrs["resolution_um"])
@@ -498,7 +527,7 @@ def measure_fem_frame(frame, scene, scene_attrs, extra_elements=None, extra_aliv
                        clearance_deg=float(scene_attrs["clearance_deg"]),
                        expected_bouncing_back_um=float(scene_attrs["edge_radius_um"]),
                        x_min_um=float(scene_attrs["tool_contact_x_um"]) + float(scene_attrs["depth_um"]),
-                       eligible=_not_ehm(frame))
+                       eligible=_not_ehm(frame), uncut=uncut)
 
 
 def damage_depth_fem_frame(frame, scene_attrs, extra_elements=None, extra_alive=None,

@@ -321,11 +321,12 @@ def _frames_sph(res, row, last, notes) -> None:
     a, frames = res.scene_attrs, res.frames
     need_bb = not np.isfinite(row["bouncing_back_um"])
     anchor0 = surface.frame_anchor(frames[0], a)  # the fixed bottom layer (frame_anchor)
+    uncut0 = surface.uncut_mask(frames[0], a)
     if need_bb or row["recovery_converged"] is None:
         travel, ys, m = [], [], None
         for i in range(len(frames)):
             fr = frames[i] if i < len(frames) - 1 else last
-            m = surface.measure_sph_frame(fr, res.scene, a, anchor=anchor0)
+            m = surface.measure_sph_frame(fr, res.scene, a, anchor=anchor0, uncut=uncut0)
             travel.append(surface.tool_x_of_frame_um(fr, res.scene))
             ys.append(m.mean_surface_um if m.valid else float("nan"))
         if need_bb:
@@ -391,7 +392,7 @@ def _frames_fem(res, row, last, notes) -> None:
     tool_x = surface.tool_x_of_frame_um(last, res.scene)
     tool_y = float(np.asarray(res.scene["tool_start_um"])[1])
     if not np.isfinite(row["bouncing_back_um"]):
-        m = surface.measure_fem_frame(last, res.scene, a, anchor=anchor0)
+        m = surface.measure_fem_frame(last, res.scene, a, anchor=anchor0, uncut=surface.uncut_mask(first, a))
         if m.valid:
             row["bouncing_back_um"], row["actual_depth_of_cut_um"] = m.bouncing_back_um, m.actual_depth_of_cut_um
         else:

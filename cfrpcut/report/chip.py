@@ -10,8 +10,8 @@ top surface by more than half of `contact_um` (the chip's body beyond its contac
 uncut material never rises above the top; half a link distance leaves room for the elastic
 bulge ahead of the rake face and for the SPH centres half a spacing below it), excluding the machined
 workpiece: behind the edge, the bulk-connected material in the lowest contiguous run of
-each x-bin (surface.lowest_run_mask) is the machined surface, even where it started above
-the cutting plane (the material below the stagnation point of the edge is ploughed under
+each x-bin (surface.lowest_run_mask, on across a gap over a layer of mostly uncut material) is
+the machined surface, even where it started above the cutting plane (the material below the stagnation point of the edge is ploughed under
 the tool and springs back into the surface; it is not chip). The chip is split into
 connected fragments, the one still attached to the workpiece included (connectivity
 restricted to chip material: SPH particles closer than the link distance; FE nodes sharing
@@ -80,7 +80,7 @@ def chip_mask(pos0_um, pos_um, *, cutting_plane_y_um: float, top_um: float, tool
     behind = p[:, 0] < tool_x_um
     on_rake = (phi < contact_um) | (p[:, 1] > top_um + 0.5 * contact_um)
     x_lo = float(np.min(p[:, 0])) - bin_um
-    workpiece = lowest_run_mask(p, bulk, x_lo, float(tool_x_um), bin_um, max_gap_um)
+    workpiece = lowest_run_mask(p, bulk, x_lo, float(tool_x_um), bin_um, max_gap_um, ~started_above)
     return ok & (behind | on_rake) & ~workpiece
 
 
