@@ -120,6 +120,10 @@ def test_run_measures_fields():
     assert out["bouncing_back_um"] == last.bouncing_back_um
     assert out["actual_depth_of_cut_um"] == last.actual_depth_of_cut_um
     assert out["surface_at_travel_um"] == pytest.approx(38.0 + 2.0)
+    bbs = [r.surface.bouncing_back_um for r in mon.records if r.surface.valid]  # the 15 valid frames
+    assert out["bouncing_back_mean_um"] == pytest.approx(np.mean(bbs), rel=1e-12)
+    assert out["bouncing_back_std_um"] == pytest.approx(np.std(bbs, ddof=1), rel=1e-12)
+    assert out["bouncing_back_std_um"] > 0.0
     assert out["recovery_converged"] is True and out["steady_forces"] is True and out["steady"] is True
     assert out["damage_depth_um"] == pytest.approx(3.0 + 0.1 * 19)
     assert out["damage_depth_kind"] == "damaged bulk particles"

@@ -252,7 +252,7 @@ def analyse_result(res, alias: str | None = None, status: dict | None = None) ->
         row["energy_balance_error"] = _f(s.get("energy_residual_ratio"))
 
     # --- surface, damage depth, chip: /summary, else the frames
-    for k in ("bouncing_back_um", "actual_depth_of_cut_um"):
+    for k in ("bouncing_back_um", "bouncing_back_mean_um", "bouncing_back_std_um", "actual_depth_of_cut_um"):
         row[k] = _f(s.get(k))
     row["recovery_converged"] = _flag(s.get("recovery_converged"))
     row["damage_depth_um"] = _f(s.get("damage_depth_um", s.get("failed_element_depth_um")))
@@ -320,15 +320,21 @@ def _frames_sph(res, row, last, notes) -> None:
 
     a, frames = res.scene_attrs, res.frames
     need_bb = not np.isfinite(row["bouncing_back_um"])
+    need_spread = not np.isfinite(row["bouncing_back_mean_um"])
     anchor0 = surface.frame_anchor(frames[0], a)  # the fixed bottom layer (frame_anchor)
     uncut0 = surface.uncut_mask(frames[0], a)
-    if need_bb or row["recovery_converged"] is None:
-        travel, ys, m = [], [], None
+    if need_bb or need_spread or row["recovery_converged"] is None:
+        travel, ys, bbs, m = [], [], [], None
         for i in range(len(frames)):
             fr = frames[i] if i < len(frames) - 1 else last
             m = surface.measure_sph_frame(fr, res.scene, a, anchor=anchor0, uncut=uncut0)
             travel.append(surface.tool_x_of_frame_um(fr, res.scene))
             ys.append(m.mean_surface_um if m.valid else float("nan"))
+            if m.valid:
+                bbs.append(m.bouncing_back_um)
+        if need_spread and bbs:  # as analysis.monitor.run_measures
+            row["bouncing_back_mean_um"] = float(np.mean(bbs))
+            row["bouncing_back_std_um"] = float(np.std(bbs, ddof=1)) if len(bbs) > 1 else float("nan")
         if need_bb:
             if m is not None and m.valid:
                 row["bouncing_back_um"] = m.bouncing_back_um
@@ -517,7 +523,8 @@ def render_markdown(root, forces, comparison, claims, speed, merr, not_done, bro
                       "Fc_sem_N_per_mm", "Ft_mean_N_per_mm", "Ft_sem_N_per_mm", "steady", "force_source",
                       "run_time_s", "n_nodes"]), "",
           "### Surface, damage, chip, quasi-statics", "",
-          md(forces, ["alias", "bouncing_back_um", "actual_depth_of_cut_um", "recovery_converged",
+          md(forces, ["alias", "bouncing_back_um", "bouncing_back_mean_um", "bouncing_back_std_um",
+                      "actual_depth_of_cut_um", "recovery_converged",
                       "damage_depth_um", "chip_morphology", "chip_largest_fraction", "ke_over_ie",
                       "energy_balance_error", "quasi_static"]), ""]
     notes = forces[forces["notes"].notna()] if len(forces) else forces

@@ -124,6 +124,9 @@ def evaluate_claims(forces: pd.DataFrame, measured: pd.DataFrame | None = None) 
         d = bb - r
         status = NOT_EVALUATED if not np.isfinite(d) else (HOLDS if abs(d) <= BOUNCING_BACK_TOL_UM else FAILS)
         detail = f"bouncing back {_fmt(bb, 'µm')}, edge radius {_fmt(r, 'µm')}"
+        bm, bs = _num(s, "bouncing_back_mean_um"), _num(s, "bouncing_back_std_um")
+        if np.isfinite(bm) and np.isfinite(bs):
+            detail += f" (over the measured frames {_fmt(bm, 'µm')} ± {_fmt(bs, 'µm')})"
         rec = None if s is None else s.get("recovery_converged")
         if isinstance(rec, (bool, np.bool_)) and not rec:
             detail += "; recovery not converged within the cut"
