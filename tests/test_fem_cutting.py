@@ -30,7 +30,7 @@ from cfrpcut.fem.method import build_model
 SEED_UM = 1.0
 
 
-def small_case(theta, n_frames=0):
+def small_case(theta, n_frames=0, release_steps=0):
     return validate_case({
         "version": 1, "name": f"femsmall{int(theta)}", "dimension": 2,
         "cut": {"depth_um": 4.0, "length_um": 3.0, "start_gap_um": 0.2, "ramp_um": 0.5},
@@ -38,6 +38,7 @@ def small_case(theta, n_frames=0):
                       "ehm_depth_um": 5.0, "ahead_um": 8.0},
         "method": {"kind": "fem", "seed_um": SEED_UM},
         "output": {"history_interval_steps": 10, "n_frames": n_frames},
+        "damage": {"fem": {"release_steps": release_steps}},
     })
 
 
@@ -141,6 +142,37 @@ def test_element_removed_at_its_step_and_cohesive_neighbours_fail(theta):
     assert np.all(st.active[lone] == 0) and np.all(st.v[lone] == 0.0)
     print(f"theta={theta}: first deletion at step {st.step}: {int(dead.sum())} element(s), "
           f"{int(touches_dead.sum())} cohesive failed by connectivity, {int(lone.sum())} node(s) frozen")
+
+
+def test_release_ramps_the_stress_to_zero_over_its_steps_then_deletes():
+    """damage.fem.release_steps = n (an option; default 0, deletion at the criterion's step):
+    an element past its criterion keeps its place with its stress scaled by release, which
+    falls by 1/n a step from the step the criterion fires, and is deleted when it reaches 0;
+    the energy it sheds is booked, so the residual stays within the issue's 5 % of the tool
+    work."""
+    n_rel = 20
+    model = build_model(small_case(90.0, release_steps=n_rel))
+    st = model.state
+    d = st.method
+    run(st, S.run_block, n_steps=1, block_steps=1)
+    flag = lambda: np.where(d["phase"] == 0, d["mstate"][:, 3] > 0.5, d["fstate"][:, 1] > 0.5)  # noqa: E731
+    while not flag().any() and st.step < 6000:
+        assert np.all(d["release"] == 1.0) and d["ist"][S.I_DELETED] == 0
+        run(st, S.run_block, n_steps=1, block_steps=1)
+    first = np.nonzero(flag())[0]
+    assert first.size > 0, "no element reached its criterion in the short cut"
+    e = first[0]
+    for k in range(1, n_rel):
+        # k steps of release done (the firing step included), alive with a scaled stress
+        assert d["release"][e] == pytest.approx(1.0 - k / n_rel, abs=1e-12)
+        assert d["alive"][e] > 0.0 and np.any(d["stress"][e] != 0.0)
+        run(st, S.run_block, n_steps=1, block_steps=1)
+    assert d["release"][e] == 0.0 and d["alive"][e] == 0.0 and np.all(d["stress"][e] == 0.0)
+    assert d["wacc"][S.W_DAMAGE] > 0.0
+    run(st, S.run_block, t_end=model.t_end)
+    h = st.history_dict()
+    w = h["external_tool_J"][-1] - h["external_tool_J"][0]
+    assert np.max(np.abs(h["residual_J"])) < 0.05 * w
 
 
 @pytest.mark.parametrize("theta", [0.0, 45.0, 90.0, 135.0])

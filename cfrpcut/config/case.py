@@ -294,6 +294,11 @@ class FemDamage(Block):
         "max_principal", description="fibre element deleted at max principal > Xt or < -Xc")
     cohesive_connectivity: bool = Field(
         True, description="a cohesive element fails when a bulk element it is attached to fails")
+    release_steps: int = Field(
+        0, ge=0, le=10000,
+        description="0: an element is deleted at the step its criterion is met (issue 6); n: its "
+                    "stress ramps to zero over n steps first, the stored energy it sheds booked "
+                    "as damage dissipation (an experiment on the quasi-static flags, docs/fem.md)")
 
 
 class Damage(Block):

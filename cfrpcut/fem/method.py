@@ -161,14 +161,15 @@ def _cohesive_omega2(cm, mass, K):
 def method_arrays(cm, tz, props: dict, densities: dict, shear: dict, *, kappa_s: float,
                   kappa_v: float, bulk_q1: float, bulk_q2: float,
                   alive0=None, self_contact: bool = False, penalty_c: float = SELF_CONTACT_PENALTY_C,
-                  mass_scale: float = 1.0) -> tuple[dict, np.ndarray]:
+                  mass_scale: float = 1.0, release_steps: int = 0) -> tuple[dict, np.ndarray]:
     """The ordered dict of the FEM arrays (step.DATA_FIELDS order) and the lumped physical
     nodal masses after the tie (kg/m). alive0 (m,) bool: elements present at the start (None:
     all; `clipped_elements` are not): masses from the live elements only (a node left without
     one keeps its own lumped mass, the engine needs m > 0; it is frozen), cohesive elements on
     a removed element start failed. self_contact: the micro zone's exposed faces in contact
     with each other (`fem.self_contact`), penalty factor penalty_c on the inertial masses
-    (physical × mass_scale)."""
+    (physical × mass_scale). release_steps: a failed element's stress ramps to zero over that
+    many steps before it is deleted (0: deleted at the step its criterion is met)."""
     from cfrpcut.fem.quad import QuadModel, lumped_mass, node_element_incidence
     from cfrpcut.fem.tie import tie_gather
     from cfrpcut.materials import props as P
@@ -205,6 +206,7 @@ def method_arrays(cm, tz, props: dict, densities: dict, shear: dict, *, kappa_s:
     prm[S.P_BULK_Q1] = bulk_q1
     prm[S.P_BULK_Q2] = bulk_q2
     prm[S.P_HAS_BULK] = 1.0 if (bulk_q1 > 0.0 or bulk_q2 > 0.0) else 0.0
+    prm[S.P_RELEASE_STEPS] = float(release_steps)
     micro = (phase == MATRIX) | (phase == FIBRE)
     seed_m = float(np.sqrt(np.median(qm.area0[micro]))) if micro.any() else 0.0
     prm[S.P_SC_ON] = 1.0 if self_contact else 0.0
@@ -227,7 +229,7 @@ def method_arrays(cm, tz, props: dict, densities: dict, shear: dict, *, kappa_s:
         k_hg=qm.k_hg, c_hgv=qm.c_hgv, alive=alive.copy(), phase=phase,
         F=eye.copy(), F_old=eye.copy(), stress=np.zeros((m, 6)), shat=np.zeros((m, 6)),
         mstate=np.zeros((m, P.MAT_NSTATE)), fstate=np.zeros((m, P.ORTHO_NSTATE)),
-        failed=np.zeros(m, np.bool_),
+        failed=np.zeros(m, np.bool_), release=np.ones(m),
         b=qm.b0.copy(), area=qm.area0.copy(), ev=np.zeros(m), fe=np.zeros((m, 4, 2)), fe_q=np.zeros((m, 4, 2)),
         e_hg=np.zeros(m), p_hgv=np.zeros(m),
         rho0=rho, c_el=c_el, lchar=np.zeros(m),
@@ -318,7 +320,8 @@ def build_model(case, scene=None) -> FemModel:
     data, mass = method_arrays(cm, tz, props, dens, shear, kappa_s=ks, kappa_v=kv,
                                bulk_q1=bv.linear, bulk_q2=bv.quadratic, alive0=~clip,
                                self_contact=case.method.self_contact,
-                               mass_scale=case.time_scaling.mass_factor)
+                               mass_scale=case.time_scaling.mass_factor,
+                               release_steps=case.damage.fem.release_steps)
     c_max = float(np.max(data["c_el"]))
     cfg = engine_config(case, seed * 1e-6, c_max)
     x = cm.nodes_um * 1e-6

@@ -73,7 +73,8 @@ P_SC_GMAX = 5          # m: deepest penetration it acts on (half a seed)
 P_SC_CELL = 6          # m: its search cell
 P_SC_DT_REF = 7        # s: its reference step, the run's first (set by the first step)
 P_SC_SKIN = 8          # m: the margin of its candidate lists
-NPRM = 9
+P_RELEASE_STEPS = 9    # 0: a failed element is deleted at once; n: its stress ramps to 0 over n steps first
+NPRM = 10
 
 # wacc (float64, cumulative J/m)
 W_STRESS = 0          # W_STRESS..W_SC: the five force kinds, in the order of power5's columns
@@ -108,7 +109,7 @@ NIST = 8
 
 DATA_FIELDS = (
     "m_phys", "quads", "b0", "area0", "gamma0", "k_hg", "c_hgv", "alive", "phase",
-    "F", "F_old", "stress", "shat", "mstate", "fstate", "failed",
+    "F", "F_old", "stress", "shat", "mstate", "fstate", "failed", "release",
     "b", "area", "ev", "fe", "fe_q", "e_hg", "p_hgv",
     "rho0", "c_el", "lchar",
     "ptr", "inc_e", "inc_c",
@@ -164,7 +165,7 @@ def _element_material(ph, F_old, F, shat, mstate, fstate, pf, pm, pe, stress):
 
 @njit(cache=True, parallel=True)
 def element_update(x, v, quads, b0, b, area, lchar, F_old, F, fe_s, dt, w_el, alive, phase,
-                   shat, mstate, fstate, pf, pm, pe, stress, failed, wp_el, part):
+                   shat, mstate, fstate, pf, pm, pe, stress, failed, wp_el, part, release, n_release):
     """Steps 2–3 of every element in one pass, at the new positions x with the half-step
     velocities v, in parallel over blocks of BLOCK elements (independent per element: no
     races):
@@ -177,6 +178,10 @@ def element_update(x, v, quads, b0, b, area, lchar, F_old, F, fe_s, dt, w_el, al
     * the stress of a live element from its phase's shared kernel: failed (m,) its criterion
       (or an inverted element); its plastic and damage dissipation of this step [J/m] added
       to wp_el;
+    * with n_release > 0, an element past its criterion (its kernel's failed flag, which
+      stays set) is not failed at once: its stress is scaled by release[e], which falls by
+      1/n_release a step, and it fails when release[e] reaches 0; the stored energy each
+      step's fall removes, Δrelease · ψ(state) · area, is booked as damage dissipation;
     * per block (part (nblocks(m), 4)): Σ of the plastic and of the damage dissipation, the
       number of elements whose kernel returned ok = False and of failed live elements
       (`sum_blocks` adds the blocks in order: the same sums for any thread count)."""
@@ -206,7 +211,15 @@ def element_update(x, v, quads, b0, b, area, lchar, F_old, F, fe_s, dt, w_el, al
                 continue
             ok, fl, dwp, dwd = _element_material(phase[e], F_old[e], F[e], shat[e], mstate[e],
                                                  fstate[e], pf, pm, pe, stress[e])
-            failed[e] = fl or (not ok)
+            if n_release > 0.0 and fl and ok:
+                r_new = max(release[e] - 1.0 / n_release, 0.0)
+                dwd += (release[e] - r_new) * _stored_density(e, phase, F, shat, mstate, fstate, pf, pm, pe)
+                release[e] = r_new
+                for k in range(6):
+                    stress[e, k] *= r_new
+                failed[e] = r_new <= 0.0
+            else:
+                failed[e] = fl or (not ok)
             if not ok:
                 n_bad += 1
             if failed[e]:
@@ -392,7 +405,7 @@ def apply_forces(f, fs, fh, fq, fc, fk, v, node_live, active, part):
 def fem_rhs(x, v, f, active, step, t, dt, out, data):
     """The FEM contributor (module docstring)."""
     (m_phys, quads, b0, area0, gamma0, k_hg, c_hgv, alive, phase,
-     F, F_old, stress, shat, mstate, fstate, failed,
+     F, F_old, stress, shat, mstate, fstate, failed, release,
      b, area, ev, fe, fe_q, e_hg, p_hgv,
      rho0, c_el, lchar,
      ptr, inc_e, inc_c,
@@ -419,7 +432,8 @@ def fem_rhs(x, v, f, active, step, t, dt, out, data):
         # 2.-3. kinematics and material, with the first half of each element's stress work
         part = np.empty((nblocks(m), 4))
         element_update(x, v, quads, b0, b, area, lchar, F_old, F, fe_s, dt, w_el, alive, phase,
-                       shat, mstate, fstate, pf, pm, pe, stress, failed, wp_el, part)
+                       shat, mstate, fstate, pf, pm, pe, stress, failed, wp_el, part, release,
+                       prm[P_RELEASE_STEPS])
         wacc[W_PLASTIC] += sum_blocks(part, 0)
         wacc[W_DAMAGE] += sum_blocks(part, 1)
         ist[I_BAD] += int(sum_blocks(part, 2))
