@@ -265,7 +265,7 @@ def rotate_then_stretch(case, theta_deg, n_rot=900, n_str=100):
         F_old[:] = F
         eq.update_deformation(F, rho, gradv, dt)
         S.material_update(F_old, F, stress, shat, mstate, fstate, phase, m, rho, pf,
-                          props["matrix"], props["ehm"], w_pl, w_dmg, bad)
+                          props["matrix"], props["ehm"], w_pl, w_dmg, bad, np.ones(n), 0.0)
 
     update(np.zeros((n, 2, 2)), 0.0)                    # the pre-stress σ0(F0)
     sig0 = stress.copy()
@@ -379,3 +379,45 @@ def test_api_docstring_example_runs():
     import doctest
     res = doctest.testmod(api, verbose=False)
     assert res.attempted > 5 and res.failed == 0
+
+
+def test_release_ramps_the_degradation_in_over_its_steps(case):
+    """damage.sph.release_steps = k (an experiment; default 0, the degradation at once): a
+    damaged matrix point's stress is (1 − D(1 − r)) σ̄ and a damaged fibre point's
+    σ_d + r (σ_u − σ_d), r falling from 1 by 1/k a step, then the degraded stress for good.
+    σ̄, σ_u and σ_d from the same kernels (exact to round-off: 1e-12 relative)."""
+    props = api.materials_from_case(case, fibre_angle_deg=30.0)
+    pf, pm, pe = props["fibre"], props["matrix"], props["ehm"]
+    k_rel = 4
+    F = np.array([np.eye(2) + np.array([[2e-3, 1e-3], [1e-3, -1e-3]])] * 2)
+    F_old = F.copy()
+    rho = np.full(2, 1500.0)
+    m = rho * 1e-12
+    stress, shat = np.zeros((2, 6)), np.zeros((2, 6))
+    shat[0] = [20e6, -5e6, 3e6, 4e6, 0.0, 0.0]            # the matrix point's effective stress (elastic)
+    mstate, fstate = np.zeros((2, P.MAT_NSTATE)), np.zeros((2, P.ORTHO_NSTATE))
+    mstate[0, 2] = 1.0                                   # damaged
+    fstate[1, 0] = fstate[1, 1] = 1.0                    # damaged (failed)
+    phase = np.array([api.MATRIX, api.FIBRE], np.int64)
+    w_pl, w_dmg, bad = np.zeros(2), np.zeros(2), np.zeros(2, np.uint8)
+
+    def update(release, n_rel):
+        S.material_update(F_old, F, stress, shat, mstate, fstate, phase, m, rho, pf, pm, pe,
+                          w_pl, w_dmg, bad, release, float(n_rel))
+        return stress.copy()
+
+    sig_d = update(np.ones(2), 0)                        # the degraded stress, at once
+    intact_f = fstate.copy()
+    intact_f[1, 0] = 0.0                                 # the same point, not degraded
+    sig_u = sig_d.copy()
+    S.material_update(F_old, F, sig_u, shat.copy(), np.zeros_like(mstate), intact_f, phase, m, rho,
+                      pf, pm, pe, w_pl, w_dmg, bad, np.ones(2), 0.0)
+    D = pm[P.MAT_D]
+    assert np.allclose(sig_u[0] * (1.0 - D), sig_d[0], rtol=1e-12, atol=0.0)
+    assert not np.allclose(sig_u[1], sig_d[1], rtol=1e-3)
+    release = np.ones(2)
+    for step in range(1, k_rel + 2):
+        sig = update(release, k_rel)
+        r = max(1.0 - step / k_rel, 0.0)
+        assert release == pytest.approx([r, r], abs=1e-15)
+        assert np.allclose(sig, sig_d + r * (sig_u - sig_d), rtol=1e-12, atol=1e-12 * np.abs(sig_u).max())

@@ -285,6 +285,10 @@ class SphDamage(Block):
                       description="fibre degradation across the fibre; section 2.2")
     d3: float = Field(data.SPH_DAMAGE["d3"], ge=0.0, lt=1.0,
                       description="fibre degradation across the fibre; section 2.2")
+    release_steps: int = Field(
+        0, ge=0, le=10000,
+        description="0: D and d1..d3 apply at the step a particle is damaged (section 2.2); n: "
+                    "they ramp in over n steps (an experiment on the quasi-static flags, docs/sph.md)")
 
 
 class FemDamage(Block):

@@ -158,8 +158,10 @@ def hg_shape_rows(phase: np.ndarray, props: dict, moduli: dict) -> np.ndarray:
     return out
 
 
-def method_arrays(p: Particles, props: dict, params: SphParams, fibre_d2: float = 0.8) -> dict:
-    """The ordered dict of the SPH arrays (step.DATA_FIELDS order)."""
+def method_arrays(p: Particles, props: dict, params: SphParams, fibre_d2: float = 0.8,
+                  release_steps: int = 0) -> dict:
+    """The ordered dict of the SPH arrays (step.DATA_FIELDS order). release_steps: a damaged
+    particle's degradation ramps in over that many steps (0: at once; `step.material_update`)."""
     from cfrpcut.materials import props as P
     n = p.n
     mod = phase_moduli(props)
@@ -188,18 +190,21 @@ def method_arrays(p: Particles, props: dict, params: SphParams, fibre_d2: float 
         eps_prev=np.zeros((cap if params.hg_pair_state else 0, 2)),
         start_prev=np.zeros(n + 1, np.int64),
         nbr_prev=np.zeros(cap if params.hg_pair_state else 0, np.int64),
+        release=np.ones(n),
     )
     d["prm"][S.P_FIBRE_D2] = fibre_d2
+    d["prm"][S.P_RELEASE_STEPS] = float(release_steps)
     assert tuple(d) == S.DATA_FIELDS
     return d
 
 
 def sph_state(p: Particles, props: dict, params: SphParams, config: EngineConfig, *,
-              geom_m, tool_start_m, fibre_d2: float = 0.8) -> EngineState:
+              geom_m, tool_start_m, fibre_d2: float = 0.8, release_steps: int = 0) -> EngineState:
     """Engine state of an SPH scene: particles, materials, the rigid tool (SI).
-    fibre_d2: the fibre's transverse damage (scales its hourglass stiffness once damaged)."""
+    fibre_d2: the fibre's transverse damage (scales its hourglass stiffness once damaged);
+    release_steps as in `method_arrays`."""
     return make_state(p.x, p.mass, geom_m, tool_start_m, config, offset=p.offset, ehm=p.ehm,
-                      fixed=p.fixed, method=method_arrays(p, props, params, fibre_d2))
+                      fixed=p.fixed, method=method_arrays(p, props, params, fibre_d2, release_steps))
 
 
 def engine_config(case, spacing_m: float, c_max: float = 1e3) -> EngineConfig:
@@ -275,7 +280,7 @@ def build_model(case, scene=None) -> SphModel:
                          t.rake_length * 1e-6, t.flank_length * 1e-6)
     start = np.array(scene.tool_start_um) * 1e-6
     state = sph_state(part, props, params, cfg, geom_m=geom, tool_start_m=start,
-                      fibre_d2=case.damage.sph.d2)
+                      fibre_d2=case.damage.sph.d2, release_steps=case.damage.sph.release_steps)
     t_end = travel_time(scene.tool_travel_um * 1e-6, case.cut.ramp_um * 1e-6, cfg.scaled_speed)
     return SphModel(state, part, params, scene, t_end, time.perf_counter() - t0)
 

@@ -29,6 +29,7 @@ the hourglass term for the pair-error control, to the artificial-stress term for
 
 import math
 
+import numpy as np
 from numba import njit, prange
 
 from cfrpcut.engine.kernels import begin_step, finish_step, should_stop, start_finish, start_prepare
@@ -50,7 +51,7 @@ DATA_FIELDS = (
     "lc", "gradv", "start", "nbr", "x_build", "fterm", "p_stress", "p_visc", "p_ts",
     "x_ref", "e_hg", "accel", "w_pl", "w_dmg", "props_fibre", "props_matrix", "props_ehm",
     "prm", "ist", "wacc", "r_old", "r_new", "vol", "bad", "e_hg0", "F_hg", "rho_scratch",
-    "hg_shape", "eps_pair", "eps_prev", "start_prev", "nbr_prev",
+    "hg_shape", "eps_pair", "eps_prev", "start_prev", "nbr_prev", "release",
 )
 
 # prm: float64 parameters
@@ -77,7 +78,8 @@ P_HG_TANGENT = 19  # > 0: a matrix particle in plastic flow gets the tangent sti
 P_HG_DIR = 20      # > 0: the springs use each particle's modulus along the pair (hg_shape)
 P_AV_DIR = 21      # > 0: the viscosity's signal speed is the wave speed along the pair (hg_shape)
 P_HG_PAIR = 22     # > 0: the hourglass pair errors are state per pair, carried across list builds
-NPRM = 24
+P_RELEASE_STEPS = 24  # 0: a damaged particle's degradation applies at once; n: it ramps in over n steps
+NPRM = 25
 
 # ist: int64 counters
 I_NNZ = 0          # pairs in the current lists
@@ -139,16 +141,49 @@ def _material_point(ph, F_old, F, stress, shat, mstate, fstate, pf, pm, pe):
     return ok, 0.0, 0.0
 
 
+@njit(cache=True)
+def _ramp_in(ph, F, stress, mstate, fstate, pf, pm, r):
+    """stress ← σ_d + r (σ_u − σ_d) for a damaged particle: σ_d the kernel's degraded stress
+    (already in `stress`), σ_u the intact one at the same state — matrix σ_d / (1 − D) (the
+    kernel scales the effective stress), fibre the kernel again with the intact stiffness
+    (a copy of its state, marked failed so that the criterion is not tested again)."""
+    if ph == 0:
+        k = (1.0 + r * pm[MAT_D] / (1.0 - pm[MAT_D]))  # (1 − D(1 − r)) / (1 − D)
+        for j in range(6):
+            stress[j] *= k
+        return
+    st = fstate.copy()
+    st[0] = 0.0
+    st[1] = 1.0
+    su = np.empty(6)
+    fibre_update_plane(F, st, pf, su)
+    for j in range(6):
+        stress[j] += r * (su[j] - stress[j])
+
+
 @njit(cache=True, parallel=True)
 def material_update(F_old, F, stress, shat, mstate, fstate, phase, m, rho, pf, pm, pe,
-                    w_pl, w_dmg, bad):
+                    w_pl, w_dmg, bad, release, n_release):
     """Stress of every particle from the shared kernels, by phase (independent per particle:
     prange without races). w_pl, w_dmg (n,): plastic and damage dissipation of this step per
-    particle, J/m (density × current volume m/ρ); bad (n,) uint8: ok = False."""
+    particle, J/m (density × current volume m/ρ); bad (n,) uint8: ok = False.
+    n_release > 0 (an experiment, off by default): the degradation of a damaged matrix or
+    fibre particle ramps in over n_release steps from the step it is damaged (release (n,)
+    falls from 1 by 1/n_release a step; `_ramp_in`); its damage dissipation stays booked at
+    that step, as the kernel computes it."""
     n = F.shape[0]
     for i in prange(n):
         ok, dwp, dwd = _material_point(phase[i], F_old[i], F[i], stress[i], shat[i], mstate[i],
                                        fstate[i], pf, pm, pe)
+        ph = phase[i]
+        if n_release > 0.0 and ok and release[i] > 0.0 and (
+                (ph == 0 and mstate[i, 2] > 0.5) or (ph == 1 and fstate[i, 0] > 0.5)):
+            r = release[i] - 1.0 / n_release
+            if r < 0.5 / n_release:  # the n-th step, whatever the rounding of n subtractions
+                r = 0.0
+            release[i] = r
+            if r > 0.0:
+                _ramp_in(ph, F[i], stress[i], mstate[i], fstate[i], pf, pm, r)
         vol = m[i] / rho[i]
         w_pl[i] = dwp * vol
         w_dmg[i] = dwd * vol
@@ -239,7 +274,7 @@ def sph_rhs(x, v, f, active, step, t, dt, out, data):
     (m_phys, rho, stress, shat, mstate, fstate, F, F_old, phase, c,
      lc, gradv, start, nbr, x_build, fterm, p_stress, p_visc, p_ts,
      x_ref, e_hg, accel, w_pl, w_dmg, pf, pm, pe, prm, ist, wacc, r_old, r_new, vol, bad, e_hg0, F_hg, rho_scr,
-     hg_shape, eps_pair, eps_prev, start_prev, nbr_prev) = data
+     hg_shape, eps_pair, eps_prev, start_prev, nbr_prev, release) = data
     n = x.shape[0]
     h = prm[P_H]
     kind = int(prm[P_KIND])
@@ -290,7 +325,7 @@ def sph_rhs(x, v, f, active, step, t, dt, out, data):
             eq.update_deformation(F_hg, rho_scr, gradv, dt)
         # 4. material update (shared kernels)
         material_update(F_old, F, stress, shat, mstate, fstate, phase, m_phys, rho, pf, pm, pe,
-                        w_pl, w_dmg, bad)
+                        w_pl, w_dmg, bad, release, prm[P_RELEASE_STEPS])
         for i in range(n):                     # serial sums: thread-independent
             wacc[W_PLASTIC] += w_pl[i]
             wacc[W_DAMAGE] += w_dmg[i]
