@@ -10,9 +10,10 @@ top surface by more than half of `contact_um` (the chip's body beyond its contac
 uncut material never rises above the top; half a link distance leaves room for the elastic
 bulge ahead of the rake face and for the SPH centres half a spacing below it), excluding the machined
 workpiece: behind the edge, the bulk-connected material in the lowest contiguous run of
-each x-bin (surface.lowest_run_mask, on across a gap over a layer of mostly uncut material) is
-the machined surface, even where it started above the cutting plane (the material below the stagnation point of the edge is ploughed under
-the tool and springs back into the surface; it is not chip). The chip is split into
+each x-bin (surface.lowest_run_mask, on across a gap over a layer of mostly uncut material)
+is the machined surface, even where it started above the cutting plane (the material below
+the stagnation point of the edge is ploughed under the tool and springs back into the
+surface; it is not chip). The chip is split into
 connected fragments, the one still attached to the workpiece included (connectivity
 restricted to chip material: SPH particles closer than the link distance; FE nodes sharing
 a live element, nodes of no live element being eroded material, removed):
