@@ -162,10 +162,23 @@ def test_release_ramps_the_stress_to_zero_over_its_steps_then_deletes():
     first = np.nonzero(flag())[0]
     assert first.size > 0, "no element reached its criterion in the short cut"
     e = first[0]
+    props = (d["props_fibre"], d["props_matrix"], d["props_ehm"])
+
+    def kernel_stress():
+        # the kernel again at the element's state after the step (no further increment:
+        # F_old = F, on copies of its state)
+        out = np.zeros(6)
+        S._element_material(d["phase"][e], d["F"][e].copy(), d["F"][e].copy(), d["shat"][e].copy(),
+                            d["mstate"][e].copy(), d["fstate"][e].copy(), *props, out)
+        return out
+
     for k in range(1, n_rel):
-        # k steps of release done (the firing step included), alive with a scaled stress
-        assert d["release"][e] == pytest.approx(1.0 - k / n_rel, abs=1e-12)
-        assert d["alive"][e] > 0.0 and np.any(d["stress"][e] != 0.0)
+        # k steps of release done (the firing step included), alive with its stress scaled
+        r = 1.0 - k / n_rel
+        assert d["release"][e] == pytest.approx(r, abs=1e-12)
+        sig = kernel_stress()
+        assert d["alive"][e] > 0.0 and np.abs(sig).max() > 0.0
+        assert np.allclose(d["stress"][e], r * sig, rtol=1e-9, atol=1e-9 * np.abs(sig).max())
         run(st, S.run_block, n_steps=1, block_steps=1)
     assert d["release"][e] == 0.0 and d["alive"][e] == 0.0 and np.all(d["stress"][e] == 0.0)
     assert d["wacc"][S.W_DAMAGE] > 0.0

@@ -226,9 +226,8 @@ def run_measures(monitor: SurfaceMonitor | None, history: dict, rule: SteadyRule
         out["bouncing_back_um"] = last.bouncing_back_um if last else nan
         # over every valid frame: one brittle event under the flank moves a single frame's
         # value by micrometres (docs/report.md), so the spread says how far to trust it
-        bbs = np.array([r.surface.bouncing_back_um for r in valid])
-        out["bouncing_back_mean_um"] = float(bbs.mean()) if bbs.size else nan
-        out["bouncing_back_std_um"] = float(bbs.std(ddof=1)) if bbs.size > 1 else nan
+        out["bouncing_back_mean_um"], out["bouncing_back_std_um"] = sf.spread(
+            [r.surface.bouncing_back_um for r in valid])
         out["actual_depth_of_cut_um"] = last.actual_depth_of_cut_um if last else nan
         out["surface_window_um"] = list(last.window_um) if last else [nan, nan]
         out["surface_at_travel_um"] = (valid[-1].tool_x_um - float(monitor.scene["tool_start_um"][0])

@@ -398,6 +398,14 @@ def recovery_converged(tool_travel_um, mean_surface_um, travel_um: float = RECOV
     return bool(seg.max() - seg.min() < tol_um)
 
 
+def spread(values) -> tuple[float, float]:
+    """(mean, sample standard deviation) of the per-frame bouncing backs; NaN with fewer than
+    one / two values."""
+    v = np.asarray(values, dtype=np.float64)
+    return (float(v.mean()) if v.size else float("nan"),
+            float(v.std(ddof=1)) if v.size > 1 else float("nan"))
+
+
 def damage_depth_um(pos_um, damaged, bulk, cutting_plane_y_um: float, offset_um: float) -> float:
     """Deepest damaged bulk material below the cutting plane (µm, ≥ 0): y_cut − min(y − offset)."""
     pos = np.asarray(pos_um, dtype=np.float64)

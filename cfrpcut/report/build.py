@@ -333,8 +333,7 @@ def _frames_sph(res, row, last, notes) -> None:
             if m.valid:
                 bbs.append(m.bouncing_back_um)
         if need_spread and bbs:  # as analysis.monitor.run_measures
-            row["bouncing_back_mean_um"] = float(np.mean(bbs))
-            row["bouncing_back_std_um"] = float(np.std(bbs, ddof=1)) if len(bbs) > 1 else float("nan")
+            row["bouncing_back_mean_um"], row["bouncing_back_std_um"] = surface.spread(bbs)
         if need_bb:
             if m is not None and m.valid:
                 row["bouncing_back_um"] = m.bouncing_back_um

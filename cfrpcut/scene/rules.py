@@ -26,10 +26,14 @@ AHEAD_OF_TOOL_UM = 30.0
 MEASURING_WINDOW_UM = 10.0
 
 
+def _by_angle(theta_deg: float, table_um) -> float:
+    """A table over DAMAGE_DEPTH_TABLE_DEG, linear between its angles, periodic with 180°."""
+    return float(np.interp(float(theta_deg) % 180.0, DAMAGE_DEPTH_TABLE_DEG, table_um))
+
+
 def damage_depth_um(theta_deg: float) -> float:
     """d(θ): linear through the paper's damage depths, periodic with 180°."""
-    t = float(theta_deg) % 180.0
-    return float(np.interp(t, DAMAGE_DEPTH_TABLE_DEG, DAMAGE_DEPTH_TABLE_UM))
+    return _by_angle(theta_deg, DAMAGE_DEPTH_TABLE_UM)
 
 
 # The micro zone's depth table: d(θ), but 60 µm at 90° (DESIGN asks for at least d). With
@@ -43,8 +47,7 @@ MICRO_ZONE_DEPTH_TABLE_UM = (12.0, 24.0, 60.0, 48.0, 12.0)
 def micro_zone_depth_um(theta_deg: float, depth_of_cut_um: float) -> float:
     """Depth of the resolved zone below the cutting plane: max(2 × depth of cut, z(θ)), z the
     table above (≥ d(θ), DESIGN "Micro zone")."""
-    t = float(theta_deg) % 180.0
-    return max(2.0 * depth_of_cut_um, float(np.interp(t, DAMAGE_DEPTH_TABLE_DEG, MICRO_ZONE_DEPTH_TABLE_UM)))
+    return max(2.0 * depth_of_cut_um, _by_angle(theta_deg, MICRO_ZONE_DEPTH_TABLE_UM))
 
 
 def layer_period_2d_um(fibre_diameter_um: float, volume_fraction: float) -> float:
