@@ -162,17 +162,55 @@ def run(
                        err=True)
         raise typer.Exit(e.exit_code) from None
     typer.echo(f"wrote {path}")
-    for note in _summary_notes(path):
-        typer.echo(f"note: {note}")
-
-
-def _summary_notes(path: Path) -> list[str]:
-    """The result's warnings worth a line on the terminal (`/summary` `damage_note`)."""
     import h5py
 
     with h5py.File(path, "r") as f:
-        s = f["summary"].attrs if "summary" in f else {}
-        return [str(s[k]) for k in ("damage_note",) if k in s]
+        summary = dict(f["summary"].attrs) if "summary" in f else {}
+    for line in result_lines(summary):
+        typer.echo(line)
+
+
+def _yes(flag) -> str:
+    return "yes" if bool(flag) else "no"
+
+
+def result_lines(s: dict) -> list[str]:
+    """What a finished run found, in a few lines for the terminal, from its `/summary`
+    (docs/results-format.md): the forces, the quasi-static flags, the surface, the damage
+    depth and the summary's warning (`damage_note`). Empty for a scene-only result."""
+    if "Fc_mean_N_per_mm" not in s:
+        return []
+    num = lambda k: float(s.get(k, float("nan")))  # noqa: E731
+    if math.isfinite(num("Fc_mean_N_per_mm")):
+        lines = [f"  Fc {num('Fc_mean_N_per_mm'):.3g} ± {num('Fc_sem_N_per_mm'):.2g}, "
+                 f"Ft {num('Ft_mean_N_per_mm'):.3g} ± {num('Ft_sem_N_per_mm'):.2g} N/mm "
+                 f"(mean ± standard error over {num('Fc_window_start_um'):.0f}–"
+                 f"{num('Fc_window_end_um'):.0f} µm of travel); "
+                 f"steady Fc: {_yes(s.get('steady_forces'))}"]
+    elif not math.isfinite(num("Fc_mean_after_transient_N_per_mm")):
+        lines = ["  no force means: the cut ended within the transient"]
+    else:
+        lines = [f"  Fc {num('Fc_mean_after_transient_N_per_mm'):.3g}, "
+                 f"Ft {num('Ft_mean_after_transient_N_per_mm'):.3g} N/mm after the transient "
+                 f"(from {num('after_transient_from_um'):.0f} µm of travel); no steady mean: the "
+                 f"cut is shorter than two {num('steady_period_um'):.0f} µm blocks after it"]
+    from cfrpcut.analysis.quasistatic import KE_IE_MAX, VISCOUS_MAX
+
+    lines.append(f"  quasi-static: {_yes(s.get('quasi_static'))}: KE/IE max {num('ke_over_ie'):.2g} (limit "
+                 f"{KE_IE_MAX:g}), viscous ratio {num('viscous_ratio'):.2g} (limit {VISCOUS_MAX:g})")
+    if s.get("surface_measured"):
+        lines.append(f"  bouncing back {num('bouncing_back_um'):.2f} µm (mean "
+                     f"{num('bouncing_back_mean_um'):.2f} ± {num('bouncing_back_std_um'):.2f} over "
+                     f"{int(s.get('surface_frames_measured', 0))} frames), actual depth of cut "
+                     f"{num('actual_depth_of_cut_um'):.2f} µm; recovery converged: "
+                     f"{_yes(s.get('recovery_converged'))}")
+    else:
+        lines.append("  bouncing back: not measured (no frame had its measuring window on machined material)")
+    lines.append(f"  damage depth {num('damage_depth_um'):.1f} µm below the cutting plane "
+                 f"({s.get('damage_depth_kind', 'damaged material')})")
+    if "damage_note" in s:
+        lines.append(f"note: {s['damage_note']}")
+    return lines
 
 
 @app.command()

@@ -127,6 +127,50 @@ def test_run_with_the_sph_solver_end_to_end(tmp_path):
     # the ParaView index beside it, one grid per frame (tests/test_xdmf.py checks its content)
     xdmf = (tmp_path / "quickstart.xdmf").read_text()
     assert xdmf.count('GridType="Uniform"') == len(res.frames)
+    # what it found, after "wrote": a 3 µm cut ends within the transient, no surface measured
+    after = r.output.split("wrote ")[1].splitlines()[1:]
+    assert after[0] == "  no force means: the cut ended within the transient"
+    assert after[1].startswith("  quasi-static: ") and "bouncing back: not measured" in after[2]
+
+
+def _summary(**kw):
+    s = {"Fc_mean_N_per_mm": 1.7, "Fc_sem_N_per_mm": 0.05, "Ft_mean_N_per_mm": 3.0,
+         "Ft_sem_N_per_mm": 0.1, "Fc_window_start_um": 24.4, "Fc_window_end_um": 114.4,
+         "Fc_mean_after_transient_N_per_mm": 1.73, "Ft_mean_after_transient_N_per_mm": 2.96,
+         "after_transient_from_um": 16.0, "steady_period_um": 30.0, "steady_forces": True,
+         "quasi_static": False, "ke_over_ie": 0.4, "viscous_ratio": 1.29, "surface_measured": True,
+         "bouncing_back_um": 0.95, "bouncing_back_mean_um": 0.8, "bouncing_back_std_um": 0.28,
+         "surface_frames_measured": 10, "actual_depth_of_cut_um": 14.05, "recovery_converged": True,
+         "damage_depth_um": 28.9, "damage_depth_kind": "deleted elements and debonded interfaces"}
+    s.update(kw)
+    return s
+
+
+def test_result_lines_say_what_the_run_found():
+    from cfrpcut.cli import result_lines
+
+    lines = result_lines(_summary())
+    assert lines[0] == ("  Fc 1.7 ± 0.05, Ft 3 ± 0.1 N/mm (mean ± standard error over 24–114 µm of "
+                        "travel); steady Fc: yes")
+    assert lines[1] == "  quasi-static: no: KE/IE max 0.4 (limit 0.05), viscous ratio 1.3 (limit 0.05)"
+    assert lines[2] == ("  bouncing back 0.95 µm (mean 0.80 ± 0.28 over 10 frames), actual depth of "
+                        "cut 14.05 µm; recovery converged: yes")
+    assert lines[3] == ("  damage depth 28.9 µm below the cutting plane (deleted elements and "
+                        "debonded interfaces)")
+    assert len(lines) == 4
+    # no steady mean (NaN): the mean after the transient instead; the warning as a note
+    short = result_lines(_summary(Fc_mean_N_per_mm=float("nan"), surface_measured=False,
+                                  damage_note="damage reached the micro zone's bottom"))
+    assert short[0] == ("  Fc 1.73, Ft 2.96 N/mm after the transient (from 16 µm of travel); no "
+                        "steady mean: the cut is shorter than two 30 µm blocks after it")
+    assert short[2].startswith("  bouncing back: not measured")
+    assert short[-1] == "note: damage reached the micro zone's bottom"
+    assert result_lines(_summary(Fc_mean_N_per_mm=float("nan"))).count(
+        "  no force means: the cut ended within the transient") == 0
+    within = {k: v for k, v in _summary(Fc_mean_N_per_mm=float("nan")).items()
+              if "after_transient" not in k}   # a cut shorter than the transient has neither
+    assert result_lines(within)[0] == "  no force means: the cut ended within the transient"
+    assert result_lines({"scene": 1}) == []  # a scene-only result has no findings
 
 
 def test_run_set_changes_the_name_and_the_file(tmp_path):
