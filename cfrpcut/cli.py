@@ -178,6 +178,9 @@ def result_lines(s: dict) -> list[str]:
     """What a finished run found, in a few lines for the terminal, from its `/summary`
     (docs/results-format.md): the forces, the quasi-static flags, the surface, the damage
     depth and the summary's warning (`damage_note`). Empty for a scene-only result."""
+    from cfrpcut.analysis.quasistatic import KE_IE_MAX, VISCOUS_MAX
+    from cfrpcut.analysis.steady import STEADY_REL_TOL
+
     if "Fc_mean_N_per_mm" not in s:
         return []
     num = lambda k: float(s.get(k, float("nan")))  # noqa: E731
@@ -186,7 +189,10 @@ def result_lines(s: dict) -> list[str]:
                  f"Ft {num('Ft_mean_N_per_mm'):.3g} ± {num('Ft_sem_N_per_mm'):.2g} N/mm "
                  f"(mean ± standard error over {num('Fc_window_start_um'):.0f}–"
                  f"{num('Fc_window_end_um'):.0f} µm of travel); "
-                 f"steady Fc: {_yes(s.get('steady_forces'))}"]
+                 f"steady Fc: {_yes(s.get('steady_forces'))}"
+                 + (f" (the last two {num('steady_period_um'):.3g} µm blocks differ by "
+                    f"{100 * num('steady_rel_diff'):.1f} %, limit {100 * STEADY_REL_TOL:g} %)"
+                    if math.isfinite(num("steady_rel_diff")) else "")]
     elif not math.isfinite(num("Fc_mean_after_transient_N_per_mm")):
         lines = ["  no force means: the cut ended within the transient"]
     else:
@@ -194,7 +200,6 @@ def result_lines(s: dict) -> list[str]:
                  f"Ft {num('Ft_mean_after_transient_N_per_mm'):.3g} N/mm after the transient "
                  f"(from {num('after_transient_from_um'):.0f} µm of travel); no steady mean: the "
                  f"cut is shorter than two {num('steady_period_um'):.0f} µm blocks after it"]
-    from cfrpcut.analysis.quasistatic import KE_IE_MAX, VISCOUS_MAX
 
     lines.append(f"  quasi-static: {_yes(s.get('quasi_static'))}: KE/IE max {num('ke_over_ie'):.2g} (limit "
                  f"{KE_IE_MAX:g}), viscous ratio {num('viscous_ratio'):.2g} (limit {VISCOUS_MAX:g})")

@@ -125,6 +125,7 @@ def test_run_measures_fields():
     assert out["bouncing_back_std_um"] == pytest.approx(np.std(bbs, ddof=1), rel=1e-12)
     assert out["bouncing_back_std_um"] > 0.0
     assert out["recovery_converged"] is True and out["steady_forces"] is True and out["steady"] is True
+    assert out["steady_rel_diff"] == 0.0  # a constant Fc: the two blocks' means are equal
     assert out["damage_depth_um"] == pytest.approx(3.0 + 0.1 * 19)
     assert out["damage_depth_kind"] == "damaged bulk particles"
     assert out["stopped_when_steady"] and out["stop_step"] == 1234 and out["stop_travel_um"] == 42.0
@@ -133,6 +134,12 @@ def test_run_measures_fields():
     out = run_measures(mon, hist, SteadyRule(P, TR), None, False)
     assert out["steady_forces"] and not out["recovery_converged"] and not out["steady"]
     assert out["stopped_when_steady"] is False and "stop_step" not in out
+    # Fc 20 % higher over the last block: |1.2 − 1| / 1.1 = 0.182, not steady. The step falls
+    # between two samples, so the trapezoid blurs it over one DX: ±0.1·DX/P of the means.
+    jump = {**hist, "Fc_N_per_mm": np.where(x > x[-1] - P, 1.2, 1.0)}
+    out = run_measures(mon, jump, SteadyRule(P, TR), None, False)
+    assert out["steady_rel_diff"] == pytest.approx(0.2 / 1.1, abs=0.2 * DX / P)
+    assert not out["steady_forces"] and not out["steady"]
     # no frames: the surface is not measured and the forces alone decide
     out = run_measures(None, hist, SteadyRule(P, TR, need_recovery=False))
     assert out["surface_measured"] is False and out["steady"] is True and "bouncing_back_um" not in out
@@ -257,7 +264,8 @@ def test_stop_check_is_validated():
 # ------------------------------------------------------------------- the solvers' /summary
 SUMMARY_FIELDS = ("bouncing_back_um", "actual_depth_of_cut_um", "surface_measured", "surface_frames_measured",
                   "surface_window_um", "surface_at_travel_um", "recovery_converged", "damage_depth_um",
-                  "damage_depth_kind", "steady_forces", "steady", "stop_when_steady", "stopped_when_steady")
+                  "damage_depth_kind", "steady_forces", "steady_rel_diff", "steady", "stop_when_steady",
+                  "stopped_when_steady")
 
 
 def tiny_case(kind, length_um=2.0, edge_radius_um=5.0, n_frames=3, **cut):
@@ -314,7 +322,7 @@ def test_sph_run_measures_a_surface_the_report_reads_back(tmp_path):
     """A 30 µm SPH cut with a 1 µm edge radius (flank contact 5.7 µm): the window lies on
     machined material in the last frames; the value in /summary is the one the report's
     frame analysis finds in the file (float32 frames: 1e-4 µm)."""
-    from cfrpcut.analysis.surface import measure_sph_frame
+    from cfrpcut.analysis.surface import frame_anchor, measure_sph_frame, uncut_mask
     from cfrpcut.results.hdf5 import read_result
     from cfrpcut.scene.zones import build_scene
 
@@ -323,6 +331,7 @@ def test_sph_run_measures_a_surface_the_report_reads_back(tmp_path):
     assert summary["surface_measured"] and summary["surface_frames_measured"] >= 2
     scene = build_scene(case)
     r = read_result(tmp_path / "sph.h5")
+    attrs, first = scene.summary(), r.frames[0]  # frame 0's anchor and uncut mask, as the run's
     m = measure_sph_frame(r.frames[len(r.frames) - 1], {"tool_start_um": np.asarray(scene.tool_start_um)},
-                          scene.summary())
+                          attrs, anchor=frame_anchor(first, attrs), uncut=uncut_mask(first, attrs))
     assert m.valid and m.bouncing_back_um == pytest.approx(summary["bouncing_back_um"], abs=1e-4)

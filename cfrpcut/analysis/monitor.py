@@ -258,10 +258,12 @@ def run_measures(monitor: SurfaceMonitor | None, history: dict, rule: SteadyRule
         x_um = np.asarray(history["tool_displacement_m"], dtype=np.float64) * 1e6
         fc = np.asarray(history["Fc_N_per_mm"], dtype=np.float64)
         try:
-            forces = st.steadiness(x_um, fc, rule.period_um, rule.transient_um).steady
+            chk = st.steadiness(x_um, fc, rule.period_um, rule.transient_um)
+            forces, rel = chk.steady, chk.rel_diff
         except ValueError:  # fewer than two samples
-            forces = False
+            forces, rel = False, float("nan")
         out["steady_forces"] = bool(forces)
+        out["steady_rel_diff"] = float(rel)
         need = rule.need_recovery and monitor is not None and bool(monitor.records)
         out["steady"] = bool(forces and (recovery is True if need else True))
     return out
