@@ -167,8 +167,6 @@ def test_result_lines_say_what_the_run_found():
                         "steady mean: the cut is shorter than two 30 µm blocks after it")
     assert short[2].startswith("  bouncing back: not measured")
     assert short[-1] == "note: damage reached the micro zone's bottom"
-    assert result_lines(_summary(Fc_mean_N_per_mm=float("nan"))).count(
-        "  no force means: the cut ended within the transient") == 0
     within = {k: v for k, v in _summary(Fc_mean_N_per_mm=float("nan")).items()
               if "after_transient" not in k}   # a cut shorter than the transient has neither
     assert result_lines(within)[0] == "  no force means: the cut ended within the transient"

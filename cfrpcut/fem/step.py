@@ -62,6 +62,7 @@ from cfrpcut.fem.tie import tie_gather, tie_interpolate
 from cfrpcut.materials.ehm import ehm_update_plane
 from cfrpcut.materials.fibre import fibre_elastic_energy, fibre_update_plane
 from cfrpcut.materials.matrix import matrix_elastic_energy, matrix_update_plane
+from cfrpcut.materials.release import release_step
 
 # prm (float64)
 P_BULK_Q1 = 0          # linear bulk-viscosity coefficient b1
@@ -212,9 +213,7 @@ def element_update(x, v, quads, b0, b, area, lchar, F_old, F, fe_s, dt, w_el, al
             ok, fl, dwp, dwd = _element_material(phase[e], F_old[e], F[e], shat[e], mstate[e],
                                                  fstate[e], pf, pm, pe, stress[e])
             if n_release > 0.0 and fl and ok:
-                r_new = release[e] - 1.0 / n_release
-                if r_new < 0.5 / n_release:  # the n-th step, whatever the rounding of n subtractions
-                    r_new = 0.0
+                r_new = release_step(release[e], n_release)
                 dwd += (release[e] - r_new) * _stored_density(e, phase, F, shat, mstate, fstate, pf, pm, pe)
                 release[e] = r_new
                 for k in range(6):

@@ -40,6 +40,7 @@ from cfrpcut.materials.ehm import ehm_update_plane
 from cfrpcut.materials.fibre import fibre_update_plane
 from cfrpcut.materials.matrix import flow_stress, matrix_update_plane
 from cfrpcut.materials.props import MAT_D, MAT_G, ORTHO_Q0
+from cfrpcut.materials.release import release_step
 from cfrpcut.sph import equations as eq
 from cfrpcut.sph.gradient import kinematics
 from cfrpcut.sph.neighbours import build_verlet, carry_pair_state, max_displacement
@@ -178,9 +179,7 @@ def material_update(F_old, F, stress, shat, mstate, fstate, phase, m, rho, pf, p
         ph = phase[i]
         if n_release > 0.0 and ok and release[i] > 0.0 and (
                 (ph == 0 and mstate[i, 2] > 0.5) or (ph == 1 and fstate[i, 0] > 0.5)):
-            r = release[i] - 1.0 / n_release
-            if r < 0.5 / n_release:  # the n-th step, whatever the rounding of n subtractions
-                r = 0.0
+            r = release_step(release[i], n_release)
             release[i] = r
             if r > 0.0:
                 _ramp_in(ph, F[i], stress[i], mstate[i], fstate[i], pf, pm, r)
