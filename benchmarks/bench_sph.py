@@ -141,12 +141,13 @@ def profile(st, E, data, params, steps):
                                   nb, h, kind, prm[S.P_TC_COEF], prm[S.P_CFL], sc["vol"])
     rhs_args = (() if "k_hg" not in inspect.signature(eq.rhs_dir.py_func).parameters
                 else (sc["vol"], d["eps_pair"]))
+    lists_args = (d["removed"],) if "removed" in d else ()
     passes = {
         "lists (check)": lambda: S.maintain_lists(x, d["x_build"], d["start"], d["nbr"],
-                                                  prm[S.P_R_LIST], prm[S.P_SKIN], ist, False),
+                                                  prm[S.P_R_LIST], prm[S.P_SKIN], ist, False, *lists_args),
         "lists (rebuild)": lambda: S.maintain_lists(x, d["x_build"], d["start"], d["nbr"],
                                                     prm[S.P_R_LIST], prm[S.P_SKIN], sc["ist"],
-                                                    True),
+                                                    True, *lists_args),
         "kinematics": lambda: kinematics(x, v, d["vol"], d["start"], nb, h, kind,
                                          prm[S.P_LAM_FLOOR], d["lc"], d["gradv"]),
         "deformation (F, F_hg)": lambda: (eq.update_deformation(sc["F"], sc["rho"], d["gradv"], dt),

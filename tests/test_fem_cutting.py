@@ -30,7 +30,7 @@ from cfrpcut.fem.method import build_model
 SEED_UM = 1.0
 
 
-def small_case(theta, n_frames=0, release_steps=0):
+def small_case(theta, n_frames=0, release_steps=0, remove_debris=False, mass_factor=1.0):
     return validate_case({
         "version": 1, "name": f"femsmall{int(theta)}", "dimension": 2,
         "cut": {"depth_um": 4.0, "length_um": 3.0, "start_gap_um": 0.2, "ramp_um": 0.5},
@@ -38,7 +38,8 @@ def small_case(theta, n_frames=0, release_steps=0):
                       "ehm_depth_um": 5.0, "ahead_um": 8.0},
         "method": {"kind": "fem", "seed_um": SEED_UM},
         "output": {"history_interval_steps": 10, "n_frames": n_frames},
-        "damage": {"fem": {"release_steps": release_steps}},
+        "damage": {"fem": {"release_steps": release_steps, "remove_debris": remove_debris}},
+        "time_scaling": {"mass_factor": mass_factor, "speed_factor": 3000.0 / mass_factor ** 0.5},
     })
 
 

@@ -57,7 +57,7 @@ UNCUT_RUN_FRACTION = 0.5
 
 # --- connectivity -----------------------------------------------------------------------
 @njit(cache=True)
-def _find(parent, i):
+def find_root(parent, i):
     root = i
     while parent[root] != root:
         root = parent[root]
@@ -69,9 +69,9 @@ def _find(parent, i):
 
 
 @njit(cache=True)
-def _union(parent, rank, i, j):
-    a = _find(parent, i)
-    b = _find(parent, j)
+def union_roots(parent, rank, i, j):
+    a = find_root(parent, i)
+    b = find_root(parent, j)
     if a == b:
         return
     if rank[a] < rank[b]:
@@ -91,7 +91,7 @@ def _compact(parent, use):
     for i in range(n):
         if not use[i]:
             continue
-        r = _find(parent, i)
+        r = find_root(parent, i)
         if root_lab[r] < 0:
             root_lab[r] = k
             k += 1
@@ -152,7 +152,7 @@ def _label_by_distance(pos, use, link):
                                 t = pos[i, d] - pos[j, d]
                                 r2 += t * t
                             if r2 <= link2:
-                                _union(parent, rank, i, j)
+                                union_roots(parent, rank, i, j)
                         s += 1
     return _compact(parent, use)
 
@@ -175,7 +175,7 @@ def label_elements_within(n_nodes, elements, alive, use):
             if first < 0:
                 first = v
             else:
-                _union(parent, rank, first, v)
+                union_roots(parent, rank, first, v)
     return _compact(parent, seen)
 
 

@@ -289,6 +289,10 @@ class SphDamage(Block):
         0, ge=0, le=10000,
         description="0: D and d1..d3 apply at the step a particle is damaged (section 2.2); n: "
                     "they ramp in over n steps (an experiment on the quasi-static flags, docs/sph.md)")
+    remove_debris: bool = Field(
+        False, description="detached fragments (no particle within 2h of the rest) that are not "
+                           "near the tool are removed, their kinetic energy booked as eroded (an "
+                           "experiment on the quasi-static flags, docs/sph.md)")
 
 
 class FemDamage(Block):
@@ -303,6 +307,10 @@ class FemDamage(Block):
         description="0: an element is deleted at the step its criterion is met (issue 6); n: its "
                     "stress ramps to zero over n steps first, the stored energy it sheds booked "
                     "as damage dissipation (an experiment on the quasi-static flags, docs/fem.md)")
+    remove_debris: bool = Field(
+        False, description="detached fragments that touch neither the tool nor the workpiece are "
+                           "removed, their energy booked as eroded (an experiment on the "
+                           "quasi-static flags, docs/fem.md)")
 
 
 class Damage(Block):

@@ -161,7 +161,8 @@ def _cohesive_omega2(cm, mass, K):
 def method_arrays(cm, tz, props: dict, densities: dict, shear: dict, *, kappa_s: float,
                   kappa_v: float, bulk_q1: float, bulk_q2: float,
                   alive0=None, self_contact: bool = False, penalty_c: float = SELF_CONTACT_PENALTY_C,
-                  mass_scale: float = 1.0, release_steps: int = 0) -> tuple[dict, np.ndarray]:
+                  mass_scale: float = 1.0, release_steps: int = 0,
+                  remove_debris: bool = False) -> tuple[dict, np.ndarray]:
     """The ordered dict of the FEM arrays (step.DATA_FIELDS order) and the lumped physical
     nodal masses after the tie (kg/m). alive0 (m,) bool: elements present at the start (None:
     all; `clipped_elements` are not): masses from the live elements only (a node left without
@@ -169,7 +170,8 @@ def method_arrays(cm, tz, props: dict, densities: dict, shear: dict, *, kappa_s:
     a removed element start failed. self_contact: the micro zone's exposed faces in contact
     with each other (`fem.self_contact`), penalty factor penalty_c on the inertial masses
     (physical × mass_scale). release_steps: a failed element's stress ramps to zero over that
-    many steps before it is deleted (0: deleted at the step its criterion is met)."""
+    many steps before it is deleted (0: deleted at the step its criterion is met).
+    remove_debris: detached fragments in flight are removed (`fem.debris`)."""
     from cfrpcut.fem.quad import QuadModel, lumped_mass, node_element_incidence
     from cfrpcut.fem.tie import tie_gather
     from cfrpcut.materials import props as P
@@ -207,6 +209,7 @@ def method_arrays(cm, tz, props: dict, densities: dict, shear: dict, *, kappa_s:
     prm[S.P_BULK_Q2] = bulk_q2
     prm[S.P_HAS_BULK] = 1.0 if (bulk_q1 > 0.0 or bulk_q2 > 0.0) else 0.0
     prm[S.P_RELEASE_STEPS] = float(release_steps)
+    prm[S.P_DEBRIS] = 1.0 if remove_debris else 0.0
     micro = (phase == MATRIX) | (phase == FIBRE)
     seed_m = float(np.sqrt(np.median(qm.area0[micro]))) if micro.any() else 0.0
     prm[S.P_SC_ON] = 1.0 if self_contact else 0.0
@@ -214,6 +217,7 @@ def method_arrays(cm, tz, props: dict, densities: dict, shear: dict, *, kappa_s:
     prm[S.P_SC_GMAX] = SELF_CONTACT_DEPTH_SEEDS * seed_m
     prm[S.P_SC_CELL] = SELF_CONTACT_CELL_SEEDS * seed_m
     prm[S.P_SC_SKIN] = SELF_CONTACT_SKIN_SEEDS * seed_m
+    from cfrpcut.fem.debris import connectivity_links
     from cfrpcut.fem.self_contact import candidate_edges, contact_state
     sc_e, sc_o, sc_a, sc_b = candidate_edges(quads, phase, (MATRIX, FIBRE), cm.cohesive_nodes,
                                              cm.cohesive_bulk, tie.slaves)
@@ -255,6 +259,8 @@ def method_arrays(cm, tz, props: dict, densities: dict, shear: dict, *, kappa_s:
         m_in=mass * mass_scale, sc_edges=sc_e, sc_owner=sc_o, sc_across=sc_a, sc_bond=sc_b,
         **{f"sc_{k}": a for k, a in contact_state(n, sc_o.shape[0]).items()},
         f_sc=np.zeros((n, 2)),
+        db_links=connectivity_links(quads, cm.cohesive_nodes, tie.slaves, tie.masters, tie.weights),
+        doomed=np.zeros(m, np.bool_),
     )
     assert tuple(d) == S.DATA_FIELDS
     return d, mass
@@ -321,7 +327,8 @@ def build_model(case, scene=None) -> FemModel:
                                bulk_q1=bv.linear, bulk_q2=bv.quadratic, alive0=~clip,
                                self_contact=case.method.self_contact,
                                mass_scale=case.time_scaling.mass_factor,
-                               release_steps=case.damage.fem.release_steps)
+                               release_steps=case.damage.fem.release_steps,
+                               remove_debris=case.damage.fem.remove_debris)
     c_max = float(np.max(data["c_el"]))
     cfg = engine_config(case, seed * 1e-6, c_max)
     x = cm.nodes_um * 1e-6
@@ -432,6 +439,7 @@ def summarise(case, model: FemModel, hist: dict, timing: dict) -> dict:
            "n_cohesive_removed_fully_damaged": int(d["ist"][S.I_COH_FULLY_DAMAGED]),
            "n_nodes_frozen": int(d["ist"][S.I_FROZEN]),
            "n_inverted_deleted": int(d["ist"][S.I_BAD]),
+           "n_debris_removed": int(d["ist"][S.I_DEBRIS]),
            "n_clipped_at_start": int(model.n_clipped),
            "eroded_elastic_J_per_m": float(d["wacc"][S.W_ER_ELASTIC]),
            "eroded_elastic_kernel_formula_J_per_m": float(d["wacc"][S.W_ER_KERNEL]),

@@ -54,6 +54,7 @@ from cfrpcut.engine.layout import (I_STARTED, I_STEP, P_KT_RATIO, P_PEN_C, O_COH
                                    S_TIME)
 from cfrpcut.fem.cohesive import cohesive_energy, cohesive_forces
 from cfrpcut.fem.cohesive_mesh import fail_by_connectivity
+from cfrpcut.fem.debris import DEBRIS_EVERY_STEPS, mark_debris
 from cfrpcut.fem.erosion import live_nodes
 from cfrpcut.fem.self_contact import B_DIRTY, self_contact_forces
 from cfrpcut.fem.quad import (centre_F, char_length, characteristic_length, element_geometry,
@@ -75,7 +76,8 @@ P_SC_CELL = 6          # m: its search cell
 P_SC_DT_REF = 7        # s: its reference step, the run's first (set by the first step)
 P_SC_SKIN = 8          # m: the margin of its candidate lists
 P_RELEASE_STEPS = 9    # 0: a failed element is deleted at once; n: its stress ramps to 0 over n steps first
-NPRM = 10
+P_DEBRIS = 10          # 1: detached fragments in flight are removed (fem.debris)
+NPRM = 11
 
 # wacc (float64, cumulative J/m)
 W_STRESS = 0          # W_STRESS..W_SC: the five force kinds, in the order of power5's columns
@@ -106,7 +108,9 @@ I_LAST_DELETE_STEP = 4
 I_COH_FULLY_DAMAGED = 5  # cohesive elements removed at full damage (d = 1 at both points)
 I_SC_PAIRS = 6         # self-contact pairs now
 I_SC_PAIRS_MAX = 7     # most self-contact pairs at one step
-NIST = 8
+I_DEBRIS = 8           # elements removed as debris so far
+I_DEBRIS_PENDING = 9   # elements marked as debris, removed at the next step
+NIST = 10
 
 DATA_FIELDS = (
     "m_phys", "quads", "b0", "area0", "gamma0", "k_hg", "c_hgv", "alive", "phase",
@@ -122,11 +126,13 @@ DATA_FIELDS = (
     "prm", "wacc", "ist", "r_old", "fe_s", "w_el", "wp_el", "frozen_now",
     "m_in", "sc_edges", "sc_owner", "sc_across", "sc_bond", "sc_ex", "sc_mark", "sc_pair", "sc_g0",
     "sc_ge", "sc_book", "sc_touched", "sc_paired", "sc_nodes", "sc_xref", "sc_act", "sc_vptr",
-    "sc_vlist", "sc_refd", "f_sc",
+    "sc_vlist", "sc_refd", "f_sc", "db_links", "doomed",
 )
 
 _I_FROZEN_NOW = DATA_FIELDS.index("frozen_now")
 _I_WACC = DATA_FIELDS.index("wacc")
+(_I_ALIVE, _I_CALIVE, _I_PRM, _I_IST, _I_F_SC, _I_DB_LINKS, _I_DOOMED) = (
+    DATA_FIELDS.index(k) for k in ("alive", "calive", "prm", "ist", "f_sc", "db_links", "doomed"))
 
 # rows (elements, nodes) per partial sum of a parallel pass: fixed, so that every global sum
 # is added in the same order for any thread count (the blocks in order, each block in order)
@@ -417,7 +423,7 @@ def fem_rhs(x, v, f, active, step, t, dt, out, data):
      prm, wacc, ist, r_old, fe_s, w_el, wp_el, frozen_now,
      m_in, sc_edges, sc_owner, sc_across, sc_bond, sc_ex, sc_mark, sc_pair, sc_g0, sc_ge,
      sc_book, sc_touched, sc_paired, sc_nodes, sc_xref, sc_act, sc_vptr, sc_vlist, sc_refd,
-     f_sc) = data
+     f_sc, db_links, doomed) = data
     n = x.shape[0]
     m = quads.shape[0]
     # 1. tie: slaves follow the master face (positions at n+1, half-step velocities)
@@ -439,6 +445,16 @@ def fem_rhs(x, v, f, active, step, t, dt, out, data):
         wacc[W_DAMAGE] += sum_blocks(part, 1)
         ist[I_BAD] += int(sum_blocks(part, 2))
         count = int(sum_blocks(part, 3))
+        if ist[I_DEBRIS_PENDING] > 0:
+            # debris marked after the last step (run_block) goes with this step's deletions
+            for e in range(m):
+                if doomed[e]:
+                    doomed[e] = False
+                    if alive[e] > 0.0 and not failed[e]:
+                        failed[e] = True
+                        count += 1
+                        ist[I_DEBRIS] += 1
+            ist[I_DEBRIS_PENDING] = 0
         # 4. deletion at this step
         if count > 0:
             for e in range(m):
@@ -447,10 +463,11 @@ def fem_rhs(x, v, f, active, step, t, dt, out, data):
                     # step included) less its plastic and damage dissipation, which stay in
                     # internal_J; the kernels' stored-energy formula is kept as a diagnostic
                     # (for the fibre's Biot-strain law at ~20 % transverse strain the two differ
-                    # by O(ε), docs/materials.md "Stress measure")
+                    # by O(ε), docs/materials.md "Stress measure"); a releasing element holds
+                    # release[e] × the kernel's energy (0 once released)
                     wacc[W_ER_ELASTIC] += w_el[e] - wp_el[e]
-                    wacc[W_ER_KERNEL] += _stored_density(e, phase, F, shat, mstate, fstate,
-                                                         pf, pm, pe) * area[e]
+                    wacc[W_ER_KERNEL] += release[e] * _stored_density(e, phase, F, shat, mstate,
+                                                                      fstate, pf, pm, pe) * area[e]
                     wacc[W_ER_HG] += e_hg[e]
                     alive[e] = 0.0
                     for k in range(6):
@@ -471,7 +488,7 @@ def fem_rhs(x, v, f, active, step, t, dt, out, data):
             for i in range(n):
                 if was_live[i] and not node_live[i]:
                     frozen_now[i] = 1
-                    wacc[W_ER_KE] += 0.5 * m_phys[i] * (v[i, 0] * v[i, 0] + v[i, 1] * v[i, 1])
+                    wacc[W_ER_KE] += 0.5 * m_in[i] * (v[i, 0] * v[i, 0] + v[i, 1] * v[i, 1])
                     ist[I_FROZEN] += 1
     else:
         element_geometry(x, quads, b, area)
@@ -584,6 +601,8 @@ def book_frozen_contact(E, data):
 def run_block(E, data, n_steps, hist):
     """The FEM block loop (docs/engine.md): one force evaluation per step."""
     x, v, f, active, sc, isc, out = E[0], E[1], E[2], E[6], E[22], E[23], E[24]
+    alive, calive, prm, ist = data[_I_ALIVE], data[_I_CALIVE], data[_I_PRM], data[_I_IST]
+    f_sc, db_links, doomed = data[_I_F_SC], data[_I_DB_LINKS], data[_I_DOOMED]
     if isc[I_STARTED] == 0:
         start_prepare(E)
         fem_rhs(x, v, f, active, isc[I_STEP], sc[S_TIME], sc[S_DT], out, data)
@@ -595,6 +614,8 @@ def run_block(E, data, n_steps, hist):
         book_frozen_contact(E, data)
         finish_step(E, hist)
         done += 1
+        if prm[P_DEBRIS] > 0.0 and isc[I_STEP] % DEBRIS_EVERY_STEPS == 0:
+            ist[I_DEBRIS_PENDING] += mark_debris(db_links, alive, calive, E[7], E[11], f_sc, doomed)
     return done
 
 

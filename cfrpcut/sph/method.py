@@ -159,9 +159,10 @@ def hg_shape_rows(phase: np.ndarray, props: dict, moduli: dict) -> np.ndarray:
 
 
 def method_arrays(p: Particles, props: dict, params: SphParams, fibre_d2: float = 0.8,
-                  release_steps: int = 0) -> dict:
+                  release_steps: int = 0, remove_debris: bool = False) -> dict:
     """The ordered dict of the SPH arrays (step.DATA_FIELDS order). release_steps: a damaged
-    particle's degradation ramps in over that many steps (0: at once; `step.material_update`)."""
+    particle's degradation ramps in over that many steps (0: at once; `step.material_update`).
+    remove_debris: detached fragments are removed (`sph.debris`)."""
     from cfrpcut.materials import props as P
     n = p.n
     mod = phase_moduli(props)
@@ -190,21 +191,24 @@ def method_arrays(p: Particles, props: dict, params: SphParams, fibre_d2: float 
         eps_prev=np.zeros((cap if params.hg_pair_state else 0, 2)),
         start_prev=np.zeros(n + 1, np.int64),
         nbr_prev=np.zeros(cap if params.hg_pair_state else 0, np.int64),
-        release=np.ones(n),
+        release=np.ones(n), removed=np.zeros(n, np.bool_),
     )
     d["prm"][S.P_FIBRE_D2] = fibre_d2
     d["prm"][S.P_RELEASE_STEPS] = float(release_steps)
+    d["prm"][S.P_DEBRIS] = 1.0 if remove_debris else 0.0
     assert tuple(d) == S.DATA_FIELDS
     return d
 
 
 def sph_state(p: Particles, props: dict, params: SphParams, config: EngineConfig, *,
-              geom_m, tool_start_m, fibre_d2: float = 0.8, release_steps: int = 0) -> EngineState:
+              geom_m, tool_start_m, fibre_d2: float = 0.8, release_steps: int = 0,
+              remove_debris: bool = False) -> EngineState:
     """Engine state of an SPH scene: particles, materials, the rigid tool (SI).
     fibre_d2: the fibre's transverse damage (scales its hourglass stiffness once damaged);
-    release_steps as in `method_arrays`."""
+    release_steps and remove_debris as in `method_arrays`."""
     return make_state(p.x, p.mass, geom_m, tool_start_m, config, offset=p.offset, ehm=p.ehm,
-                      fixed=p.fixed, method=method_arrays(p, props, params, fibre_d2, release_steps))
+                      fixed=p.fixed, method=method_arrays(p, props, params, fibre_d2, release_steps,
+                                                          remove_debris))
 
 
 def engine_config(case, spacing_m: float, c_max: float = 1e3) -> EngineConfig:
@@ -280,14 +284,16 @@ def build_model(case, scene=None) -> SphModel:
                          t.rake_length * 1e-6, t.flank_length * 1e-6)
     start = np.array(scene.tool_start_um) * 1e-6
     state = sph_state(part, props, params, cfg, geom_m=geom, tool_start_m=start,
-                      fibre_d2=case.damage.sph.d2, release_steps=case.damage.sph.release_steps)
+                      fibre_d2=case.damage.sph.d2, release_steps=case.damage.sph.release_steps,
+                      remove_debris=case.damage.sph.remove_debris)
     t_end = travel_time(scene.tool_travel_um * 1e-6, case.cut.ramp_um * 1e-6, cfg.scaled_speed)
     return SphModel(state, part, params, scene, t_end, time.perf_counter() - t0)
 
 
 # ------------------------------------------------------------------------------ output
 def frame_of(state: EngineState) -> dict:
-    """One /frames entry: positions, velocities, phase, damage, eps_pl, von Mises."""
+    """One /frames entry: positions, velocities, phase, damage, eps_pl, von Mises, alive (not
+    removed as debris)."""
     md = state.method
     phase = md["phase"]
     damage = np.where(phase == MATRIX, md["mstate"][:, 2], md["fstate"][:, 0])
@@ -299,7 +305,7 @@ def frame_of(state: EngineState) -> dict:
         "position_m": state.x.copy(), "velocity_m_per_s": state.v.copy(),
         "phase": phase.astype(np.int8), "damage": damage.astype(np.float64),
         "eps_pl": np.where(phase == MATRIX, md["mstate"][:, 0], 0.0),
-        "von_mises_Pa": vm,
+        "von_mises_Pa": vm, "alive": ~md["removed"],
     }
 
 
@@ -312,6 +318,7 @@ def summarise(case, model: SphModel, hist: dict, timing: dict) -> dict:
            "mean_neighbours": float(st.method["ist"][S.I_NNZ]) / st.n_nodes,
            "neighbour_builds": int(st.method["ist"][S.I_BUILDS]),
            "bad_material_points": int(st.method["ist"][S.I_BAD]),
+           "n_debris_removed": int(st.method["ist"][S.I_DEBRIS]),
            "n_projected": st.n_projected,
            "tool_speed_m_per_s": case.tool_speed_m_per_s,
            "scaled_speed_m_per_s": case.scaled_speed_m_per_s,

@@ -96,9 +96,16 @@ def cell_sort(x, cell):
     return order, cell_start, ncx, ncy, x0, y0, cell
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def build_verlet(x, r_list):
-    """Verlet lists of all pairs closer than r_list (m), self excluded, as CSR (start, nbr).
+    """Verlet lists of all pairs closer than r_list (m), self excluded, as CSR (start, nbr)."""
+    return build_verlet_within(x, r_list, np.ones(x.shape[0], np.bool_))
+
+
+@njit(cache=True, parallel=True)
+def build_verlet_within(x, r_list, use):
+    """`build_verlet` over the particles with use[i] only: a particle outside `use` (removed
+    debris) has an empty list and is in no other's.
 
     Gather per particle (prange over i, no shared writes): the count pass and the fill pass
     visit the 3×3 surrounding cells in the same fixed order, so the lists do not depend on
@@ -109,6 +116,8 @@ def build_verlet(x, r_list):
     r2 = r_list * r_list
     count = np.zeros(n + 1, dtype=np.int64)
     for i in prange(n):
+        if not use[i]:
+            continue
         ix, iy = cell_of(x[i, 0], x[i, 1], x0, y0, cell, ncx, ncy)
         k = 0
         for cy in range(max(iy - 1, 0), min(iy + 2, ncy)):
@@ -116,7 +125,7 @@ def build_verlet(x, r_list):
                 c = cy * ncx + cx
                 for s in range(cell_start[c], cell_start[c + 1]):
                     j = order[s]
-                    if j == i:
+                    if j == i or not use[j]:
                         continue
                     dx = x[i, 0] - x[j, 0]
                     dy = x[i, 1] - x[j, 1]
@@ -128,6 +137,8 @@ def build_verlet(x, r_list):
     start = count
     nbr = np.empty(start[n], dtype=np.int64)
     for i in prange(n):
+        if not use[i]:
+            continue
         ix, iy = cell_of(x[i, 0], x[i, 1], x0, y0, cell, ncx, ncy)
         k = start[i]
         for cy in range(max(iy - 1, 0), min(iy + 2, ncy)):
@@ -135,7 +146,7 @@ def build_verlet(x, r_list):
                 c = cy * ncx + cx
                 for s in range(cell_start[c], cell_start[c + 1]):
                     j = order[s]
-                    if j == i:
+                    if j == i or not use[j]:
                         continue
                     dx = x[i, 0] - x[j, 0]
                     dy = x[i, 1] - x[j, 1]

@@ -34,8 +34,8 @@ from numba import njit, prange
 
 from cfrpcut.engine.kernels import begin_step, finish_step, should_stop, start_finish, start_prepare
 from cfrpcut.engine.layout import (I_STARTED, I_STEP, O_ARTSTRESS, O_DAMAGE, O_DT, O_HOURGLASS,
-                                   O_INTERNAL,
-                                   O_PLASTIC, O_VISCOUS, S_DT, S_TIME)
+                                   O_ERODED, O_INTERNAL,
+                                   O_PLASTIC, O_VISCOUS, S_DT, S_TIME, S_TOOL_X, S_TOOL_Y)
 from cfrpcut.materials.ehm import ehm_update_plane
 from cfrpcut.materials.fibre import fibre_update_plane
 from cfrpcut.materials.matrix import flow_stress, matrix_update_plane
@@ -43,7 +43,8 @@ from cfrpcut.materials.props import MAT_D, MAT_G, ORTHO_Q0
 from cfrpcut.materials.release import release_step
 from cfrpcut.sph import equations as eq
 from cfrpcut.sph.gradient import kinematics
-from cfrpcut.sph.neighbours import build_verlet, carry_pair_state, max_displacement
+from cfrpcut.sph.debris import remove_debris
+from cfrpcut.sph.neighbours import build_verlet_within, carry_pair_state, max_displacement
 from cfrpcut.sph.timestep import stable_dt
 
 #: the method's arrays, in the order of the data tuple
@@ -52,8 +53,14 @@ DATA_FIELDS = (
     "lc", "gradv", "start", "nbr", "x_build", "fterm", "p_stress", "p_visc", "p_ts",
     "x_ref", "e_hg", "accel", "w_pl", "w_dmg", "props_fibre", "props_matrix", "props_ehm",
     "prm", "ist", "wacc", "r_old", "r_new", "vol", "bad", "e_hg0", "F_hg", "rho_scratch",
-    "hg_shape", "eps_pair", "eps_prev", "start_prev", "nbr_prev", "release",
+    "hg_shape", "eps_pair", "eps_prev", "start_prev", "nbr_prev", "release", "removed",
 )
+
+(_I_PRM, _I_IST, _I_WACC, _I_START, _I_NBR, _I_REMOVED) = (
+    DATA_FIELDS.index(k) for k in ("prm", "ist", "wacc", "start", "nbr", "removed"))
+# steps between two debris searches: at the fragments' 50–100 m/s and a ≈ 40 ps step, 100
+# steps are 0.2–0.4 µm of flight (docs/sph.md "Debris removal")
+DEBRIS_EVERY_STEPS = 100
 
 # prm: float64 parameters
 P_H = 0            # smoothing length h, m
@@ -80,13 +87,16 @@ P_HG_DIR = 20      # > 0: the springs use each particle's modulus along the pair
 P_AV_DIR = 21      # > 0: the viscosity's signal speed is the wave speed along the pair (hg_shape)
 P_HG_PAIR = 22     # > 0: the hourglass pair errors are state per pair, carried across list builds
 P_RELEASE_STEPS = 24  # 0: a damaged particle's degradation applies at once; n: it ramps in over n steps
-NPRM = 25
+P_DEBRIS = 25      # > 0: detached fragments are removed (sph.debris) every DEBRIS_EVERY_STEPS steps
+NPRM = 26
 
 # ist: int64 counters
 I_NNZ = 0          # pairs in the current lists
 I_BUILDS = 1       # list builds so far
 I_BAD = 2          # material points returned ok = False (det F <= 0), cumulative
-NIST = 4
+I_DEBRIS = 4       # particles removed as debris so far
+I_FORCE_BUILD = 5  # > 0: rebuild the lists at the next step (debris removed)
+NIST = 6
 
 # wacc: cumulative work of the force parts and material dissipation (J/m)
 W_STRESS = 0
@@ -94,6 +104,7 @@ W_VISC = 1
 W_TS = 2
 W_PLASTIC = 3
 W_DAMAGE = 4
+W_ERODED = 5       # kinetic energy of the particles removed as debris
 NWACC = 6
 
 
@@ -106,11 +117,12 @@ def copy_rows(src, dst):
 
 
 @njit(cache=True)
-def maintain_lists(x, x_build, start, nbr, r_list, skin, ist, force):
+def maintain_lists(x, x_build, start, nbr, r_list, skin, ist, force, removed):
     """Rebuild the CSR lists into the fixed-capacity arrays when forced or when a particle
-    moved ≥ skin/2 since the last build. Raises when the capacity is exceeded."""
+    moved ≥ skin/2 since the last build, leaving out the removed particles. Raises when the
+    capacity is exceeded."""
     if force or skin <= 0.0 or max_displacement(x, x_build) >= 0.5 * skin:
-        s_new, n_new = build_verlet(x, r_list)
+        s_new, n_new = build_verlet_within(x, r_list, ~removed)
         nnz = s_new[s_new.shape[0] - 1]
         if nnz > nbr.shape[0]:
             raise RuntimeError("SPH neighbour list capacity exceeded (particles piled up)")
@@ -273,14 +285,16 @@ def sph_rhs(x, v, f, active, step, t, dt, out, data):
     (m_phys, rho, stress, shat, mstate, fstate, F, F_old, phase, c,
      lc, gradv, start, nbr, x_build, fterm, p_stress, p_visc, p_ts,
      x_ref, e_hg, accel, w_pl, w_dmg, pf, pm, pe, prm, ist, wacc, r_old, r_new, vol, bad, e_hg0, F_hg, rho_scr,
-     hg_shape, eps_pair, eps_prev, start_prev, nbr_prev, release) = data
+     hg_shape, eps_pair, eps_prev, start_prev, nbr_prev, release, removed) = data
     n = x.shape[0]
     h = prm[P_H]
     kind = int(prm[P_KIND])
     first = dt == 0.0 and ist[I_BUILDS] == 0
+    force = first or ist[I_FORCE_BUILD] > 0
+    ist[I_FORCE_BUILD] = 0
     builds = ist[I_BUILDS]
     pair = prm[P_HG_PAIR] > 0.0 and eps_pair.shape[0] > 0   # (0, 2) arrays when off
-    if pair and (first or prm[P_SKIN] <= 0.0
+    if pair and (force or prm[P_SKIN] <= 0.0
                  or max_displacement(x, x_build) >= 0.5 * prm[P_SKIN]):
         # the lists are about to be rebuilt: keep the old ones and their pair errors
         for k in range(n + 1):
@@ -289,7 +303,7 @@ def sph_rhs(x, v, f, active, step, t, dt, out, data):
             nbr_prev[k] = nbr[k]
             eps_prev[k, 0] = eps_pair[k, 0]
             eps_prev[k, 1] = eps_pair[k, 1]
-    maintain_lists(x, x_build, start, nbr, prm[P_R_LIST], prm[P_SKIN], ist, first)
+    maintain_lists(x, x_build, start, nbr, prm[P_R_LIST], prm[P_SKIN], ist, force, removed)
     if pair and ist[I_BUILDS] != builds:
         carry_pair_state(start_prev, nbr_prev, eps_prev, start, nbr, eps_pair)
     if ist[I_BUILDS] != builds and prm[P_HG_RESET] > 0.0 and not pair:
@@ -358,6 +372,7 @@ def sph_rhs(x, v, f, active, step, t, dt, out, data):
         out[O_ARTSTRESS] = -wacc[W_TS]
     out[O_PLASTIC] = wacc[W_PLASTIC]
     out[O_DAMAGE] = wacc[W_DAMAGE]
+    out[O_ERODED] = wacc[W_ERODED]
     # 6. stable step for the physical masses (acceleration from the SPH forces)
     for i in range(n):
         accel[i, 0] = f[i, 0] / m_phys[i]
@@ -375,6 +390,8 @@ def sph_rhs(x, v, f, active, step, t, dt, out, data):
 def run_block(E, data, n_steps, hist):
     """The SPH block loop (docs/engine.md): one force evaluation per step."""
     x, v, f, active, sc, isc, out = E[0], E[1], E[2], E[6], E[22], E[23], E[24]
+    prm, ist, wacc = data[_I_PRM], data[_I_IST], data[_I_WACC]
+    start, nbr, removed = data[_I_START], data[_I_NBR], data[_I_REMOVED]
     if isc[I_STARTED] == 0:
         start_prepare(E)
         sph_rhs(x, v, f, active, isc[I_STEP], sc[S_TIME], sc[S_DT], out, data)
@@ -385,6 +402,14 @@ def run_block(E, data, n_steps, hist):
         sph_rhs(x, v, f, active, isc[I_STEP], sc[S_TIME], sc[S_DT], out, data)
         finish_step(E, hist)
         done += 1
+        if prm[P_DEBRIS] > 0.0 and isc[I_STEP] % DEBRIS_EVERY_STEPS == 0:
+            count, ke = remove_debris(x, v, E[3], E[7], active, start, nbr, removed, 2.0 * prm[P_H],
+                                      E[18], sc[S_TOOL_X], sc[S_TOOL_Y], 2.0 * prm[P_H])
+            if count > 0:
+                ist[I_DEBRIS] += count
+                ist[I_FORCE_BUILD] = 1
+                wacc[W_ERODED] += ke
+                out[O_ERODED] = wacc[W_ERODED]
     return done
 
 
