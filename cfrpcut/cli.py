@@ -202,7 +202,8 @@ def result_lines(s: dict) -> list[str]:
                  f"cut is shorter than two {num('steady_period_um'):.0f} µm blocks after it"]
 
     lines.append(f"  quasi-static: {_yes(s.get('quasi_static'))}: KE/IE max {num('ke_over_ie'):.2g} (limit "
-                 f"{KE_IE_MAX:g}), viscous ratio {num('viscous_ratio'):.2g} (limit {VISCOUS_MAX:g})")
+                 f"{KE_IE_MAX:g}; mean {num('ke_over_ie_mean'):.2g}), viscous ratio "
+                 f"{num('viscous_ratio'):.2g} (limit {VISCOUS_MAX:g})")
     if s.get("surface_measured"):
         lines.append(f"  bouncing back {num('bouncing_back_um'):.2f} µm (mean "
                      f"{num('bouncing_back_mean_um'):.2f} ± {num('bouncing_back_std_um'):.2f} over "

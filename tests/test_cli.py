@@ -139,7 +139,7 @@ def _summary(**kw):
          "Fc_mean_after_transient_N_per_mm": 1.73, "Ft_mean_after_transient_N_per_mm": 2.96,
          "after_transient_from_um": 16.0, "steady_period_um": 30.0, "steady_forces": True,
          "steady_rel_diff": 0.064,
-         "quasi_static": False, "ke_over_ie": 0.4, "viscous_ratio": 1.29, "surface_measured": True,
+         "quasi_static": False, "ke_over_ie": 0.4, "ke_over_ie_mean": 0.16, "viscous_ratio": 1.29, "surface_measured": True,
          "bouncing_back_um": 0.95, "bouncing_back_mean_um": 0.8, "bouncing_back_std_um": 0.28,
          "surface_frames_measured": 10, "actual_depth_of_cut_um": 14.05, "recovery_converged": True,
          "damage_depth_um": 28.9, "damage_depth_kind": "deleted elements and debonded interfaces"}
@@ -154,7 +154,8 @@ def test_result_lines_say_what_the_run_found():
     assert lines[0] == ("  Fc 1.7 ± 0.05, Ft 3 ± 0.1 N/mm (mean ± standard error over 24–114 µm of "
                         "travel); steady Fc: yes (the last two 30 µm blocks differ by 6.4 %, limit 10 %)")
     assert result_lines(_summary(steady_rel_diff=float("nan")))[0].endswith("steady Fc: yes")
-    assert lines[1] == "  quasi-static: no: KE/IE max 0.4 (limit 0.05), viscous ratio 1.3 (limit 0.05)"
+    assert lines[1] == ("  quasi-static: no: KE/IE max 0.4 (limit 0.05; mean 0.16), viscous ratio 1.3 "
+                        "(limit 0.05)")
     assert lines[2] == ("  bouncing back 0.95 µm (mean 0.80 ± 0.28 over 10 frames), actual depth of "
                         "cut 14.05 µm; recovery converged: yes")
     assert lines[3] == ("  damage depth 28.9 µm below the cutting plane (deleted elements and "
