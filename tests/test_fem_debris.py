@@ -19,9 +19,8 @@ def strip_of_quads(n_quads):
 
 
 def two_bodies():
-    """Body A: quads 0–1 (nodes 0–5), node 0 fixed. Body B: quads 2–3 on nodes 6–11, joined
-    to A only by one cohesive element (nodes 2, 8 | 5, 11) and one tie row (slave 8 on the
-    master edge 2–5)."""
+    """Body A: quads 0–1 (nodes 0–5), node 0 fixed. Body B: quads 2–3 (nodes 6–11), joined to
+    A only by one cohesive element (nodes 2, 5 | 6, 9)."""
     qa = strip_of_quads(2)
     quads = np.concatenate([qa, qa + 6])
     coh = np.array([[2, 5, 6, 9]], np.int64)
@@ -48,9 +47,10 @@ def test_a_body_held_by_a_fixed_node_or_an_intact_link_is_not_debris():
     assert not marked(quads, coh, n, fixed).any()                       # joined by the cohesive element
     tie = (np.array([8]), np.array([[2, 5]]), np.array([[0.5, 0.5]]))
     assert not marked(quads, coh, n, fixed, calive=(0.0,), tie=tie).any()  # joined by the tie row
-    # a tie row whose weight on a master is 0 does not join to that master
-    tie0 = (np.array([8]), np.array([[2, 5]]), np.array([[0.0, 1.0]]))
-    assert not marked(quads, coh, n, fixed, calive=(0.0,), tie=tie0).any()
+    # a tie row does not join its slave to a master it has no weight on: slave 8 on the edge
+    # 2–7 at t = 1 follows node 7 of its own body only
+    tie0 = (np.array([8]), np.array([[2, 7]]), np.array([[0.0, 1.0]]))
+    assert marked(quads, coh, n, fixed, calive=(0.0,), tie=tie0).tolist() == [False, False, True, True]
 
 
 def test_a_detached_untouched_body_is_debris_unless_it_touches_something():
@@ -120,8 +120,9 @@ def test_a_fragment_cut_loose_is_removed_with_its_energy_booked_as_eroded(mass_f
 
 @pytest.mark.parametrize("theta", [45.0, 135.0])
 def test_a_cut_with_debris_removal_closes_its_energy_balance(theta):
-    """Removed debris takes its stored, hourglass, cohesive and kinetic energy into the eroded
-    term, so the residual stays within the issue's 5 % of the tool work, as with deletion."""
+    """With the option on, a short cut runs and closes its balance within the issue's 5 % of
+    the tool work, as without it (so short a cut frees no fragment; the removal itself is
+    checked on the patch above)."""
     model = build_model(small_case(theta, remove_debris=True))
     st = model.state
     d = st.method
