@@ -391,7 +391,10 @@ def test_erosion_removes_the_element_at_that_step_books_its_energy_and_fails_its
     assert len(lost) >= 1 and np.all(counts[lost] == 1) and np.all(np.isin(lost, cm.quads[corner]))
     mass = np.ones(len(X))
     v = np.ones_like(X)
-    assert erosion.eroded_kinetic_energy(was, now, mass, v) == pytest.approx(len(lost) * 1.0)
+    frozen = np.zeros(len(X), np.uint8)
+    count, ke = erosion.freeze_lost_nodes(was, now, mass, v, frozen)
+    assert count == len(lost) and ke == pytest.approx(len(lost) * 1.0)
+    assert np.array_equal(np.flatnonzero(frozen), lost)
 
 
 @njit(cache=True)

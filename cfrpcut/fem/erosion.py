@@ -10,7 +10,7 @@ module acts on their flags:
   conserved), its stress and hourglass forces vanish (``quad.element_forces`` skips it).
 * ``live_nodes`` marks the nodes still attached to a live element (gather over the
   node→element incidence, race-free); a node left without elements should leave contact and
-  output, and its kinetic energy is booked as eroded by ``eroded_kinetic_energy``.
+  output; ``freeze_lost_nodes`` marks them and returns their kinetic energy, booked as eroded.
 * Cohesive neighbours fail by connectivity: ``cohesive_mesh.fail_by_connectivity``.
 """
 
@@ -50,10 +50,14 @@ def live_nodes(ptr, elem, alive, out):
 
 
 @njit(cache=True)
-def eroded_kinetic_energy(was_live, is_live, mass, v):
-    """Kinetic energy (J/m) of the nodes that lost their last element in this step (serial sum)."""
+def freeze_lost_nodes(was_live, is_live, mass, v, frozen_now):
+    """Mark the nodes that lost their last element in this step (frozen_now = 1) and return
+    (how many, their kinetic energy J/m with `mass`, the engine's inertial masses). Serial sum."""
+    count = 0
     e = 0.0
     for i in range(mass.shape[0]):
         if was_live[i] and not is_live[i]:
+            frozen_now[i] = 1
+            count += 1
             e += 0.5 * mass[i] * (v[i, 0] * v[i, 0] + v[i, 1] * v[i, 1])
-    return e
+    return count, e

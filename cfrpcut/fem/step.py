@@ -55,7 +55,7 @@ from cfrpcut.engine.layout import (I_STARTED, I_STEP, P_KT_RATIO, P_PEN_C, O_COH
 from cfrpcut.fem.cohesive import cohesive_energy, cohesive_forces
 from cfrpcut.fem.cohesive_mesh import fail_by_connectivity
 from cfrpcut.fem.debris import DEBRIS_EVERY_STEPS, mark_debris
-from cfrpcut.fem.erosion import live_nodes
+from cfrpcut.fem.erosion import freeze_lost_nodes, live_nodes
 from cfrpcut.fem.self_contact import B_DIRTY, self_contact_forces
 from cfrpcut.fem.quad import (centre_F, char_length, characteristic_length, element_geometry,
                               mean_derivatives, node_sum, quad_force, store_quad_force)
@@ -485,11 +485,9 @@ def fem_rhs(x, v, f, active, step, t, dt, out, data):
                         ist[I_COH_FAILED] += 1
             was_live[:] = node_live
             live_nodes(ptr, inc_e, alive, node_live)
-            for i in range(n):
-                if was_live[i] and not node_live[i]:
-                    frozen_now[i] = 1
-                    wacc[W_ER_KE] += 0.5 * m_in[i] * (v[i, 0] * v[i, 0] + v[i, 1] * v[i, 1])
-                    ist[I_FROZEN] += 1
+            n_lost, e_lost = freeze_lost_nodes(was_live, node_live, m_in, v, frozen_now)
+            wacc[W_ER_KE] += e_lost
+            ist[I_FROZEN] += n_lost
     else:
         element_geometry(x, quads, b, area)
         characteristic_length(x, quads, lchar)
