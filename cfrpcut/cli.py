@@ -184,15 +184,18 @@ def result_lines(s: dict) -> list[str]:
     if "Fc_mean_N_per_mm" not in s:
         return []
     num = lambda k: float(s.get(k, float("nan")))  # noqa: E731
+    why = ""
+    if math.isfinite(num("steady_rel_diff")):
+        blocks = ", ".join(f"{v:.3g}" for v in s.get("Fc_block_means_N_per_mm", ()))
+        why = (f" (the last two {num('steady_period_um'):.3g} µm blocks differ by "
+               f"{100 * num('steady_rel_diff'):.1f} %, limit {100 * STEADY_REL_TOL:g} %"
+               + (f"; block means {blocks})" if blocks else ")"))
     if math.isfinite(num("Fc_mean_N_per_mm")):
         lines = [f"  Fc {num('Fc_mean_N_per_mm'):.3g} ± {num('Fc_sem_N_per_mm'):.2g}, "
                  f"Ft {num('Ft_mean_N_per_mm'):.3g} ± {num('Ft_sem_N_per_mm'):.2g} N/mm "
                  f"(mean ± standard error over {num('Fc_window_start_um'):.0f}–"
                  f"{num('Fc_window_end_um'):.0f} µm of travel); "
-                 f"steady Fc: {_yes(s.get('steady_forces'))}"
-                 + (f" (the last two {num('steady_period_um'):.3g} µm blocks differ by "
-                    f"{100 * num('steady_rel_diff'):.1f} %, limit {100 * STEADY_REL_TOL:g} %)"
-                    if math.isfinite(num("steady_rel_diff")) else "")]
+                 f"steady Fc: {_yes(s.get('steady_forces'))}{why}"]
     elif not math.isfinite(num("Fc_mean_after_transient_N_per_mm")):
         lines = ["  no force means: the cut ended within the transient"]
     else:

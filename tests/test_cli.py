@@ -154,6 +154,9 @@ def test_result_lines_say_what_the_run_found():
     assert lines[0] == ("  Fc 1.7 ± 0.05, Ft 3 ± 0.1 N/mm (mean ± standard error over 24–114 µm of "
                         "travel); steady Fc: yes (the last two 30 µm blocks differ by 6.4 %, limit 10 %)")
     assert result_lines(_summary(steady_rel_diff=float("nan")))[0].endswith("steady Fc: yes")
+    # the block means behind the verdict, so a reader sees a trend or one outlying block
+    assert result_lines(_summary(Fc_block_means_N_per_mm=[1.62, 1.68, 1.7894]))[0].endswith(
+        "differ by 6.4 %, limit 10 %; block means 1.62, 1.68, 1.79)")
     assert lines[1] == ("  quasi-static: no: KE/IE max 0.4 (limit 0.05; mean 0.16), viscous ratio 1.3 "
                         "(limit 0.05)")
     assert result_lines(_summary(ke_over_ie_share_above_limit=0.33))[1] == (

@@ -81,6 +81,7 @@ def test_derived_cut_length_and_micro_zone(theta):
     expected = rules.default_cut_length_um(theta, 15.0, 5.0, 10.0, P)
     assert c.cut.length_um == expected
     assert c.workpiece.micro_zone_depth_um == rules.micro_zone_depth_um(theta, 15.0)
+    assert c.workpiece.ahead_um == rules.ahead_um(theta)
 
 
 def test_micro_zone_depth_is_at_least_the_design_rule():
@@ -90,6 +91,14 @@ def test_micro_zone_depth_is_at_least_the_design_rule():
         assert rules.micro_zone_depth_um(theta, 15.0) >= max(30.0, rules.damage_depth_um(theta))
     assert [rules.micro_zone_depth_um(t, 15.0) for t in (0, 45, 90, 135, 180)] == [30, 30, 60, 48, 30]
     assert rules.micro_zone_depth_um(90, 40.0) == 80.0  # twice a deep cut wins
+
+
+def test_room_ahead_is_at_least_the_design_rule():
+    """DESIGN "Scenes": at least 30 µm ahead of the tool's final position at every θ; 60 µm
+    at 90° (docs/fem.md "Long cuts and the room ahead of the tool"); a given value is kept."""
+    assert all(rules.ahead_um(theta) >= 30.0 for theta in range(0, 180, 5))
+    assert [rules.ahead_um(t) for t in (0, 45, 67.5, 90, 135, 180)] == [30, 30, 45, 60, 30, 30]
+    assert case(workpiece={"fibre_orientation_deg": 90, "ahead_um": 35}).workpiece.ahead_um == 35
 
 
 def test_cut_length_at_zero_by_hand():

@@ -59,6 +59,7 @@ class SteadyStats:
             f"{prefix}std{unit_suffix}": d["std"],
             f"{prefix}sem{unit_suffix}": d["sem"],
             f"{prefix}n_blocks": d["n_blocks"],
+            f"{prefix}block_means{unit_suffix}": list(d["block_means"]),
             f"{prefix}window_start_um": d["window_start_um"],
             f"{prefix}window_end_um": d["window_end_um"],
         }

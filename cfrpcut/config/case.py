@@ -140,10 +140,11 @@ class Workpiece(Block):
         None, gt=0.0, le=1000.0,
         description="resolved zone below the cutting plane; null = max(2 × depth of cut, z(θ)), "
                     "z = 12/24/60/48 µm at 0/45/90/135° (rules.micro_zone_depth_um)")
-    ahead_um: float = Field(
-        rules.AHEAD_OF_TOOL_UM, gt=0.0, le=1000.0,
+    ahead_um: float | None = Field(
+        None, gt=0.0, le=1000.0,
         description="workpiece length ahead of the tool's final position (room for the 0° "
-                    "interface crack; DESIGN)")
+                    "interface crack and the tool's stress field); null = a(θ) = 30/30/60/30 µm "
+                    "at 0/45/90/135° (rules.ahead_um)")
     ehm_depth_um: float = Field(
         30.0, gt=0.0, le=2000.0,
         description="thickness of the EHM zone below the micro zone (assumption: 2 × depth of "
@@ -613,6 +614,8 @@ class Case(Block):
                 f"tool.rake_face_length_um = {_g(tool.rake_face_length_um)} at tool.rake_deg = "
                 f"{_g(tool.rake_deg)} rises only {_g(tool.rake_face_top_um)} µm above the cutting "
                 f"plane; it must reach 2 x cut.depth_um = {_g(2.0 * cut.depth_um)} (room for the chip)")
+        if wp.ahead_um is None:
+            wp.ahead_um = rules.ahead_um(theta)
         reach = tool.forward_reach_um(cut.depth_um)
         if wp.ahead_um <= reach:
             raise conflict(

@@ -22,6 +22,7 @@ from cfrpcut.scene import rules
 DERIVED = {
     "cut.length_um": "derived: depth + 2 p(θ) + edge radius / tan γ + 10 µm",
     "workpiece.micro_zone_depth_um": "derived: max(2 × cut.depth_um, z(θ)), z = 12/24/60/48 µm at 0/45/90/135°",
+    "workpiece.ahead_um": "derived: a(θ) = 30/30/60/30 µm at 0/45/90/135°",
     "materials.matrix.hardening": "derived: data.matrix_hardening_table(yield_MPa, "
                                   "eps_ultimate = damage.sph.eps_pl_D)",
 }

@@ -18,9 +18,6 @@ DAMAGE_DEPTH_TABLE_UM = (12.0, 24.0, 24.0, 48.0, 12.0)
 # The paper's chip period at 0° (section 4.1.2: interface crack ~30 µm ahead of the tool).
 MAX_PERIOD_ALONG_CUT_UM = 30.0
 
-# Room ahead of the tool's final position for the 0° interface crack (DESIGN.md).
-AHEAD_OF_TOOL_UM = 30.0
-
 # Window in which the bouncing back is measured and the recovery tested (DESIGN.md,
 # "Bouncing back": converged when the mean surface changed < 0.2 µm over 10 µm of travel).
 MEASURING_WINDOW_UM = 10.0
@@ -48,6 +45,23 @@ def micro_zone_depth_um(theta_deg: float, depth_of_cut_um: float) -> float:
     """Depth of the resolved zone below the cutting plane: max(2 × depth of cut, z(θ)), z the
     table above (≥ d(θ), DESIGN "Micro zone")."""
     return max(2.0 * depth_of_cut_um, _by_angle(theta_deg, MICRO_ZONE_DEPTH_TABLE_UM))
+
+
+# Room ahead of the tool's final position: DESIGN's least, 30 µm (for the 0° interface crack),
+# but 60 µm at 90°, where the tool's stress field reaches the fixed far face: the micro zone's
+# von Mises stress stays above half its peak up to ~28 µm ahead of the tool and is still a
+# third of it at 40 µm, and with 30 µm the last 12.5 µm block of Fc collapsed in both FEM runs
+# (in the longer one the elements at the fixed face failed through the zone's depth), in
+# neither with 60 or 90 µm (docs/fem.md "Long cuts and the room ahead of the tool"). At 45°
+# the field has decayed to the far-field level 20 µm ahead; at 135° the stress is uniform over
+# 60 µm and 60 µm of room changed nothing systematic. Measured at 45/90/135° only; linear
+# between.
+AHEAD_TABLE_UM = (30.0, 30.0, 60.0, 30.0, 30.0)
+
+
+def ahead_um(theta_deg: float) -> float:
+    """Workpiece length ahead of the tool's final position: the table above (≥ 30 µm)."""
+    return _by_angle(theta_deg, AHEAD_TABLE_UM)
 
 
 def layer_period_2d_um(fibre_diameter_um: float, volume_fraction: float) -> float:
