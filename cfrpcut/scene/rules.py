@@ -50,12 +50,12 @@ def micro_zone_depth_um(theta_deg: float, depth_of_cut_um: float) -> float:
 # Room ahead of the tool's final position: DESIGN's least, 30 µm (for the 0° interface crack),
 # but 60 µm at 90°, where the tool's stress field reaches the fixed far face: the micro zone's
 # von Mises stress stays above half its peak up to ~28 µm ahead of the tool and is still a
-# third of it at 40 µm, and with 30 µm the last 12.5 µm block of Fc collapsed in both FEM runs
-# (in the longer one the elements at the fixed face failed through the zone's depth), in
-# neither with 60 or 90 µm (docs/fem.md "Long cuts and the room ahead of the tool"). At 45°
-# the field has decayed to the far-field level 20 µm ahead; at 135° the stress is uniform over
-# 60 µm and 60 µm of room changed nothing systematic. Measured at 45/90/135° only; linear
-# between.
+# third of it at 40 µm. With 30 µm, elements at the fixed face failed in three of three FEM
+# runs (in a 240 µm cut through the zone's depth) and the last 12.5 µm block of Fc collapsed in
+# two; with 60 or 90 µm, neither happened in three runs (docs/fem.md "Long cuts and the room
+# ahead of the tool"). At 45° the field has decayed to the far-field level 20 µm ahead; at 135°
+# the stress is uniform over 60 µm and 60 µm of room changed nothing systematic. Measured at
+# 45/90/135° only; linear between.
 AHEAD_TABLE_UM = (30.0, 30.0, 60.0, 30.0, 30.0)
 
 
