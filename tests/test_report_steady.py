@@ -89,6 +89,10 @@ def test_block_means_exact_for_piecewise_linear_and_nonuniform_sampling():
     # mean of a linear function over [a, b] is its value at the midpoint, exactly
     m = block_means(x, f, [1.0, 4.0, 9.5])
     assert m == pytest.approx([2.0 * 2.5 + 1.0, 2.0 * 6.75 + 1.0], rel=1e-12)
+    # the solvers' /summary carries the window's block means, oldest first: 2 p-blocks of 4
+    # ending at 10 are [2, 6] and [6, 10], means 9 and 17
+    d = steady_stats(x, f, 4.0, 1.0).as_dict("Fc_", "_N_per_mm")
+    assert d["Fc_block_means_N_per_mm"] == pytest.approx([9.0, 17.0], rel=1e-12)
 
 
 def test_window_is_whole_blocks_ending_at_last_sample():
