@@ -128,17 +128,3 @@ def test_rejects_bad_input():
     with pytest.raises(ValueError):
         steady_stats([0.0, 1.0], [1.0], 1.0, 0.0)
 
-
-def test_force_summary_from_history():
-    from cfrpcut.analysis.steady import force_summary
-
-    x = np.linspace(0.0, 100.0, 4001)
-    phase = (x / P0_UM) % 1.0
-    h = {"tool_displacement_m": x * 1e-6,
-         "Fc_N_per_mm": F0 * (1.0 + 0.8 * (phase - 0.5)) + transient(x),
-         "Ft_N_per_mm": np.full(x.size, 0.5 * F0)}
-    s = force_summary(h, P0_UM, DEPTH_UM)
-    assert abs(s["Fc_mean_N_per_mm"] / F0 - 1.0) < 0.01
-    assert s["Ft_mean_N_per_mm"] == pytest.approx(0.5 * F0, rel=1e-12)
-    assert s["steady_n_blocks"] == 3 and s["steady_forces"]
-    assert s["steady_window_um"] == pytest.approx([10.0, 100.0])

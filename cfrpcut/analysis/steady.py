@@ -212,37 +212,3 @@ def steadiness(x_um, fc, period_um: float, transient_um: float = 0.0, tol: float
     x = np.asarray(x_um, dtype=np.float64)
     s, last_m, prev_m, rel = steadiness_at(x, fc, period_um, transient_um, [x.size - 1], tol)
     return SteadyCheck(bool(s[0]), float(last_m[0]), float(prev_m[0]), float(rel[0]), tol)
-
-
-def force_summary(history, period_um: float, transient_um: float) -> dict:
-    """`/summary` entries of the forces from a `/history` mapping (docs/results-format.md).
-
-    Uses `tool_displacement_m` (× 1e6 → µm) and every force series present among
-    `Fc_N_per_mm`, `Ft_N_per_mm`, `Fc_N`, `Ft_N`; returns {Fc_mean_N_per_mm, Fc_std_N_per_mm,
-    Fc_sem_N_per_mm, ..., steady_window_um: [start, end], steady_n_blocks, steady_forces,
-    steady_rel_diff} — `steady_forces` is the Fc test of DESIGN.md (the recovery test is
-    `surface.recovery_converged`; a run is steady when both hold:
-    `monitor.run_measures`).
-    """
-    x_um = np.asarray(history["tool_displacement_m"], dtype=np.float64) * 1e6
-    out: dict = {}
-    stats = None
-    for comp in ("Fc", "Ft"):
-        for unit in ("_N_per_mm", "_N"):
-            key = comp + unit
-            if key not in history:
-                continue
-            s = steady_stats(x_um, history[key], period_um, transient_um)
-            out[f"{comp}_mean{unit}"] = s.mean
-            out[f"{comp}_std{unit}"] = s.std
-            out[f"{comp}_sem{unit}"] = s.sem
-            stats = s
-    if stats is None:
-        raise KeyError("history has no force series (Fc_N_per_mm / Fc_N)")
-    out["steady_window_um"] = [stats.window_start_um, stats.window_end_um]
-    out["steady_n_blocks"] = stats.n_blocks
-    fc_key = "Fc_N_per_mm" if "Fc_N_per_mm" in history else "Fc_N"
-    chk = steadiness(x_um, history[fc_key], period_um, transient_um)
-    out["steady_forces"] = chk.steady
-    out["steady_rel_diff"] = chk.rel_diff
-    return out
