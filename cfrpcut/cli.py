@@ -223,6 +223,10 @@ def result_lines(s: dict) -> list[str]:
                 else "")  # NaN compares False: no entry figure, no clause
     lines.append(f"  damage depth {num('damage_depth_um'):.1f} µm below the cutting plane "
                  f"({s.get('damage_depth_kind', 'damaged material')}{at_entry})")
+    if "debond_longest_um" in s:
+        lines.append(f"  elements deleted down to {num('failed_element_depth_um'):.1f} µm below the cutting plane; "
+                     f"debonds down to {num('debond_depth_um'):.1f} µm, the longest {num('debond_longest_um'):.1f} "
+                     f"µm along one interface ({num('debonded_length_um'):.0f} µm in all)")
     if "damage_note" in s:
         lines.append(f"note: {s['damage_note']}")
     return lines

@@ -142,7 +142,7 @@ def _summary(**kw):
          "quasi_static": False, "ke_over_ie": 0.4, "ke_over_ie_mean": 0.16, "viscous_ratio": 1.29, "surface_measured": True,
          "bouncing_back_um": 0.95, "bouncing_back_mean_um": 0.8, "bouncing_back_std_um": 0.28,
          "surface_frames_measured": 10, "actual_depth_of_cut_um": 14.05, "recovery_converged": True,
-         "damage_depth_um": 28.9, "damage_depth_kind": "deleted elements and debonded interfaces"}
+         "damage_depth_um": 28.9, "damage_depth_kind": "deleted elements and damaged interfaces"}
     s.update(kw)
     return s
 
@@ -166,8 +166,12 @@ def test_result_lines_say_what_the_run_found():
     assert lines[2] == ("  bouncing back 0.95 µm (mean 0.80 ± 0.28 over 10 frames), actual depth of "
                         "cut 14.05 µm; recovery converged: yes")
     assert lines[3] == ("  damage depth 28.9 µm below the cutting plane (deleted elements and "
-                        "debonded interfaces)")
+                        "damaged interfaces)")
     assert len(lines) == 4
+    fem = result_lines(_summary(failed_element_depth_um=13.5, debond_depth_um=55.0, debond_longest_um=99.0,
+                                debonded_length_um=404.4))
+    assert fem[4] == ("  elements deleted down to 13.5 µm below the cutting plane; debonds down to 55.0 µm, "
+                      "the longest 99.0 µm along one interface (404 µm in all)")
     # no steady mean (NaN): the mean after the transient instead; the warning as a note
     short = result_lines(_summary(Fc_mean_N_per_mm=float("nan"), surface_measured=False,
                                   damage_note="damage reached the micro zone's bottom"))

@@ -212,10 +212,12 @@ def test_run_fem_writes_history_frames_summary(tmp_path):
     from cfrpcut.fem.method import run_fem
     from cfrpcut.results import hdf5
     from cfrpcut.results.xdmf import write_xdmf
+    from cfrpcut.scene.zones import build_scene
     case = small_case(90.0, n_frames=3)
+    scene = build_scene(case)
     path = tmp_path / "fem.h5"
-    with hdf5.ResultWriter(path, config_yaml=case_to_yaml(case), provenance={"host": "test"}) as w:
-        summary = run_fem(case, w)
+    with hdf5.ResultWriter(path, config_yaml=case_to_yaml(case), provenance={"host": "test"}, scene=scene) as w:
+        summary = run_fem(case, w, scene=scene)
     assert summary["n_steps"] > 1000 and summary["energy_residual_ratio"] < 0.05
     with h5py.File(path, "r") as f:
         hist = f["history"]
@@ -255,6 +257,23 @@ def test_run_fem_writes_history_frames_summary(tmp_path):
         e_frame = float(np.sum(mid["hourglass_J_per_m"][:]))
         assert e_frame > 0
         assert abs(e_frame - ((1 - w) * hg[k - 1] + w * hg[k])) <= abs(hg[k] - hg[k - 1]) + 1e-3 * e_frame
+    # the debonding figures of the summary (the solver's arrays) and of the frames (the
+    # report's fallback) agree: the frames' float32 positions round the lengths by ~1e-7
+    from cfrpcut.analysis.debond import debonding_of_frames
+    res = hdf5.read_result(path)
+    db = debonding_of_frames(res.frames[0], res.frames[-1], float(res.scene_attrs["cutting_plane_y_um"]))
+    assert summary["debond_runs"] == db.n_runs > 0
+    assert db.longest_um == pytest.approx(summary["debond_longest_um"], rel=1e-5)
+    assert db.depth_um == pytest.approx(summary["debond_depth_um"], rel=1e-5, abs=1e-5)
+    # the report's fallback for files without these summary figures gives the solver's
+    import dataclasses
+    from cfrpcut.report.build import analyse_result
+    keys = ("failed_element_depth_um", "debond_longest_um", "debond_depth_um")
+    assert summary["failed_element_depth_um"] > 0
+    bare = dataclasses.replace(res, summary={k: v for k, v in res.summary.items() if k not in keys})
+    row = analyse_result(bare)[0]
+    for k in keys:
+        assert row[k] == pytest.approx(summary[k], rel=1e-5, abs=1e-5), (k, row["notes"])
     xp = write_xdmf(path)
     assert "Quadrilateral" in xp.read_text()
 

@@ -115,7 +115,9 @@ def campaign(tmp_path_factory):
     for th, (fc, ft) in FEM.items():
         case = _case("fem", th, name=f"theta-{th:g}_fem")
         _write_case(root, case, _history(build_scene(case), fc, ft),
-                    summary={"method": "fem", "damage_depth_um": FEM_DAMAGE_UM, "chip_morphology": "segmented",
+                    summary={"method": "fem", "damage_depth_um": 3 * FEM_DAMAGE_UM,  # > SPH's 12: C3 must
+                             # compare the failed-element depth, not this
+                             "failed_element_depth_um": FEM_DAMAGE_UM, "chip_morphology": "segmented",
                              "n_nodes": 3000, "run_time_s": 50.0})
     # resolution sweep: a coarser SPH case at 0°, 10 % above the finest
     case = _case("sph", 0.0, **{"name": "theta-0_sph_s2", "method.spacing_um": 2.0})
@@ -205,7 +207,7 @@ def test_surface_damage_chip_from_frames(campaign):
     assert r["chip_morphology"] == "segmented"  # three equal blocks: largest 1/3 of the chip
     assert _row(out.forces, "theta-45_sph")["chip_morphology"] == "continuous"
     fem = _row(out.forces, "theta-0_fem")
-    assert fem["damage_depth_um"] == FEM_DAMAGE_UM and fem["chip_morphology"] == "segmented"
+    assert fem["failed_element_depth_um"] == FEM_DAMAGE_UM and fem["chip_morphology"] == "segmented"
     assert math.isnan(fem["bouncing_back_um"])  # not in its summary, no frames: missing, not invented
     assert "no frames" in fem["notes"]
 
@@ -274,6 +276,10 @@ def test_claims_constructed():
     # no damage depths anywhere: not evaluated, never holds
     assert _status(c, "sph_damage_deeper_than_fem") == rc.NOT_EVALUATED
     assert _status(c, "sph_damage_depth_paper", 90) == rc.NOT_EVALUATED
+    assert _status(c, "fem_debond_length_135deg", 135) == rc.NOT_EVALUATED
+    for longest, want in ((20.0, rc.HOLDS), (12.0, rc.FAILS), (100.0, rc.FAILS)):  # ~17 µm ± 25 %
+        fd = _rows(fem={135.0: {"debond_longest_um": longest, "debond_depth_um": 40.0}})
+        assert _status(rc.evaluate_claims(fd), "fem_debond_length_135deg", 135) == want, longest
     assert _status(c, "sph_fc_closer_to_measured", 0) == rc.NOT_EVALUATED  # no --measured
     # a missing FEM value at one θ: that θ and the whole claim are not evaluated
     f2 = _rows(sph={t: {"Ft_mean_N_per_mm": 0.1} for t in th4},

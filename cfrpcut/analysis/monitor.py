@@ -27,7 +27,7 @@ from cfrpcut.analysis import surface as sf
 
 
 SPH_DAMAGE_KIND = "damaged bulk particles"  # surface.damage_depths_sph_frame
-FEM_DAMAGE_KIND = "deleted elements and debonded interfaces"  # surface.damage_depths_fem_frame
+FEM_DAMAGE_KIND = "deleted elements and damaged interfaces"  # surface.damage_depths_fem_frame
 
 
 @dataclass(frozen=True)

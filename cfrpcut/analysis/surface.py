@@ -564,7 +564,8 @@ def damage_depths_fem_frame(frame, scene_attrs, extra_elements=None, extra_alive
     frame, offset 0: the bulk nodes (connectivity as in
     `measure_fem_frame`) that belong to a deleted element or whose `damage` (the cohesive SDEG
     of interface nodes) exceeds DAMAGE_THRESHOLD; in FEM failed material is deleted (matrix at
-    its ultimate point, fibre at its strength) and debonding is the cohesive damage.
+    its ultimate point, fibre at its strength) and interface damage is the cohesive SDEG (damage,
+    not debonding: analysis/debond.py).
     element_alive0: the elements alive at the start (frame 0); elements absent from the start
     (removed with the mesh, e.g. `fem.method.clipped_elements`) are not damage."""
     pos = np.asarray(frame["position_m"], dtype=np.float64)[:, :2] * 1e6

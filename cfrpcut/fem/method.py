@@ -62,6 +62,7 @@ class FemModel:
     n_micro_elements: int
     seed_um: float
     n_clipped: int = 0        # elements removed before the run (clipped_elements)
+    clipped: np.ndarray | None = None  # (m,) bool: those elements
 
 
 def mesh_offset_um(scene) -> float:
@@ -352,7 +353,7 @@ def build_model(case, scene=None) -> FemModel:
                        fixed=fixed, method=data, active=data["node_live"].astype(np.uint8))
     t_end = travel_time(scene.tool_travel_um * 1e-6, case.cut.ramp_um * 1e-6, cfg.scaled_speed)
     return FemModel(state, cm, tz, props, scene, t_end, time.perf_counter() - t0,
-                    tz.n_micro_elements, seed, int(np.count_nonzero(clip)))
+                    tz.n_micro_elements, seed, int(np.count_nonzero(clip)), clip)
 
 
 # ------------------------------------------------------------------------------ output
@@ -377,24 +378,43 @@ def cohesive_node_damage(state: EngineState) -> np.ndarray:
     return out
 
 
-def debonded_length_m(model: FemModel) -> float:
-    """Interface length (m per unit width) whose cohesive elements are fully damaged or failed."""
+def debonded(model: FemModel) -> np.ndarray:
+    """(k,) bool: the cohesive elements fully damaged (SDEG = 1 at both points) or failed."""
     d = model.state.method
     if d["cnodes"].shape[0] == 0:
-        return 0.0
-    gone = (d["calive"] <= 0.0) | (d["cstate"][:, :, 0].min(axis=1) >= 1.0)
-    return float(np.sum(model.mesh.cohesive_length_um[gone]) * 1e-6)
+        return np.zeros(0, bool)
+    return (d["calive"] <= 0.0) | (d["cstate"][:, :, 0].min(axis=1) >= 1.0)
+
+
+def debonded_length_m(model: FemModel) -> float:
+    """Interface length (m per unit width) whose cohesive elements are debonded (`debonded`)."""
+    return float(np.sum(model.mesh.cohesive_length_um[debonded(model)]) * 1e-6)
+
+
+def failed_element_depths_um(model: FemModel) -> tuple[float, float]:
+    """(in the cut, at the entry): the deepest start position of a node of an element deleted by
+    its criterion (not clipped), below the cutting plane (`surface.damage_depths_um` on the
+    start positions, every node counted): where the failed matrix and fibre were, the FEM
+    figure the paper sets against the SPH damage depth."""
+    from cfrpcut.analysis.surface import cut_start_um, damage_depths_um
+    d, scene = model.state.method, model.scene
+    deleted = d["alive"] <= 0.0
+    if model.clipped is not None:
+        deleted &= ~model.clipped
+    nodes = np.zeros(model.mesh.nodes_um.shape[0], bool)
+    nodes[np.unique(d["quads"][deleted])] = True
+    return damage_depths_um(model.mesh.nodes_um, nodes, np.ones_like(nodes), scene.cutting_plane_y_um, 0.0,
+                            cut_start_um(scene.summary()))
 
 
 def surface_links(model: FemModel) -> tuple[np.ndarray, np.ndarray]:
     """Node links the frames lack, for the surface measurement (analysis.surface.measure_fem_frame):
     the tie triples (slave, master, master), always linked, and the cohesive elements, linked
-    while intact (alive and not fully damaged: `debonded_length_m`'s complement)."""
+    while intact (alive and not fully damaged: `debonded`'s complement)."""
     d = model.state.method
     tie = np.column_stack([d["t_slaves"], d["t_masters"]]).astype(np.int64)
     coh = d["cnodes"].astype(np.int64)
-    intact = (d["calive"] > 0.0) & (d["cstate"][:, :, 0].min(axis=1) < 1.0) if coh.shape[0] else \
-        np.zeros(0, bool)
+    intact = ~debonded(model)
     el = np.vstack([np.pad(tie, ((0, 0), (0, 1)), constant_values=-1), coh]) if coh.shape[0] else \
         np.pad(tie, ((0, 0), (0, 1)), constant_values=-1)
     return el, np.concatenate([np.ones(tie.shape[0], bool), intact])
@@ -461,8 +481,13 @@ def summarise(case, model: FemModel, hist: dict, timing: dict) -> dict:
            **timing}
     ie = last.get("internal_J_per_m", 0.0)
     out["hourglass_over_internal"] = (last.get("hourglass_J_per_m", 0.0) / ie) if ie else float("nan")
+    from cfrpcut.analysis.debond import debonding
     from cfrpcut.analysis.monitor import force_and_energy_summary
     out.update(force_and_energy_summary(case, scene, hist))
+    out["failed_element_depth_um"], out["failed_element_depth_entry_um"] = failed_element_depths_um(model)
+    if d["cnodes"].shape[0]:
+        out.update(debonding(model.mesh.nodes_um, d["cnodes"], model.mesh.cohesive_length_um,
+                             debonded(model), scene.cutting_plane_y_um).as_dict())
     out["self_contact"] = bool(d["prm"][S.P_SC_ON] > 0.0)
     out["self_contact_pairs_max"] = int(d["ist"][S.I_SC_PAIRS_MAX])
     out["self_contact_deepest_um"] = float(d["wacc"][S.W_SC_DEEPEST]) * 1e6

@@ -262,6 +262,8 @@ def analyse_result(res, alias: str | None = None, status: dict | None = None) ->
     row["damage_depth_kind"] = ((s.get("damage_depth_kind") or "summary") if np.isfinite(row["damage_depth_um"])
                                 else None)
     row["damage_depth_entry_um"] = _f(s.get("damage_depth_entry_um"))
+    for k in ("failed_element_depth_um", "debond_longest_um", "debond_depth_um"):  # FEM only
+        row[k] = _f(s.get(k))
     row["chip_morphology"] = s.get("chip_morphology")
     row["chip_largest_fraction"] = _f(s.get("chip_largest_fraction"))
     row["chip_n_fragments"] = _f(s.get("chip_n_fragments"))
@@ -379,6 +381,19 @@ def _frames_fem(res, row, last, notes) -> None:
             last, a, element_alive0=first.get("element_alive"), anchor=anchor0)
         row["damage_depth_kind"] = FEM_DAMAGE_KIND
         notes.append("FEM damage depth and surface from the frames, without the cohesive/tie links")
+    if not np.isfinite(row["failed_element_depth_um"]) and "element_alive" in first:
+        # fem.method.failed_element_depths_um on the frames: start positions of the nodes of
+        # the elements alive at the start and deleted since
+        gone = np.asarray(first["element_alive"], bool) & ~ea
+        nodes = np.zeros(pos0.shape[0], bool)
+        nodes[np.unique(el[gone])] = True
+        row["failed_element_depth_um"] = surface.damage_depths_um(
+            pos0, nodes, np.ones_like(nodes), y_cut, 0.0, surface.cut_start_um(a))[0]
+    if not np.isfinite(row["debond_longest_um"]):
+        from cfrpcut.analysis.debond import debonding_of_frames
+        db = debonding_of_frames(first, last, y_cut)
+        if db is not None:
+            row["debond_longest_um"], row["debond_depth_um"] = db.longest_um, db.depth_um
     live_nodes = np.zeros(pos.shape[0], bool)
     live_nodes[np.unique(el[ea])] = True
     anchor = live_nodes & (pos[:, 1] <= pos[live_nodes, 1].min() + h)
@@ -512,7 +527,7 @@ def render_markdown(root, forces, comparison, claims, speed, merr, not_done, bro
           "### Surface, damage, chip, quasi-statics", "",
           md(forces, ["alias", "bouncing_back_um", "bouncing_back_mean_um", "bouncing_back_std_um",
                       "actual_depth_of_cut_um", "recovery_converged",
-                      "damage_depth_um", "chip_morphology", "chip_largest_fraction", "ke_over_ie",
+                      "damage_depth_um", "debond_longest_um", "chip_morphology", "chip_largest_fraction", "ke_over_ie",
                       "energy_balance_error", "quasi_static"]), ""]
     notes = forces[forces["notes"].notna()] if len(forces) else forces
     if len(notes):

@@ -8,7 +8,8 @@ at every other θ the campaign has; it fails as soon as one evaluated θ fails.
 
 Sources (shared/reference/data.md, "What the paper reports"): thrust SPH above FEM at every
 angle; SPH bouncing back at 0° ≈ the edge radius (5 µm); SPH damage depth 0° ~12, 45° ~24,
-90° ~24 µm, with FEM damage (failed elements) shallower; chip morphology, the paper's
+90° ~24 µm, with FEM damage (failed elements) shallower; FEM longest debond at 135° ~17 µm;
+chip morphology, the paper's
 Figure 29: SPH segmented at 0°, continuous at 45° and 90°; FEM fragmented at every θ.
 """
 
@@ -31,6 +32,9 @@ PAPER_SPH_DAMAGE_DEPTH_UM = {0.0: 12.0, 45.0: 24.0, 90.0: 24.0}
 #: relative tolerance for "against ~12/24/24 µm": the paper reads depths off contour plots
 #: ("~"), to about a fibre diameter (7.5 µm) in 24 µm; fixed here before any result was seen
 DAMAGE_DEPTH_REL_TOL = 0.25
+#: FEM at 135°: "a maximum debonding length of ~17 µm" (section 4.1.1; analysis/debond.py), read
+#: off the same kind of contour plot as the damage depths, so the same ±25 %
+PAPER_FEM_DEBOND_135_UM = 17.0
 #: Figure 29
 PAPER_SPH_MORPHOLOGY = {0.0: ("segmented",), 45.0: ("continuous",), 90.0: ("continuous",)}
 FRAGMENTED = ("segmented", "powder-like")  # "fragmented" in our classes: not one continuous chip
@@ -135,11 +139,12 @@ def evaluate_claims(forces: pd.DataFrame, measured: pd.DataFrame | None = None) 
                     "paper_value": r, "unit": "µm",
                     "rule": f"|bb − r_edge| ≤ {BOUNCING_BACK_TOL_UM:g} µm", "status": status, "detail": detail})
 
-        # --- C3: SPH damage depth > FEM failed-element depth at every θ
+        # --- C3: SPH damage depth > FEM failed-element depth at every θ (not the FEM damage
+        # depth, which counts damaged interfaces too: docs/analysis.md "Damage depth")
         rows = []
         for th in thetas:
             s, f = pick(prim, "sph", dim, th), pick(prim, "fem", dim, th)
-            vs, vf = _num(s, "damage_depth_um"), _num(f, "damage_depth_um")
+            vs, vf = _num(s, "damage_depth_um"), _num(f, "failed_element_depth_um")
             d = vs - vf
             status = NOT_EVALUATED if not np.isfinite(d) else (HOLDS if d > 0 else FAILS)
             rows.append({"claim": "sph_damage_deeper_than_fem", "dimension": dim, "theta_deg": th,
@@ -162,6 +167,17 @@ def evaluate_claims(forces: pd.DataFrame, measured: pd.DataFrame | None = None) 
                         "statement": f"SPH damage depth ~{ref:g} µm", "our_value": v, "paper_value": ref,
                         "unit": "µm", "rule": f"within ±{100 * DAMAGE_DEPTH_REL_TOL:g} % of the paper",
                         "status": status, "detail": f"SPH damage depth {_fmt(v, 'µm')}"})
+
+        # --- C4b: FEM longest debond at 135° against the paper's
+        f = pick(prim, "fem", dim, 135.0)
+        v, ref = _num(f, "debond_longest_um"), PAPER_FEM_DEBOND_135_UM
+        status = NOT_EVALUATED if not np.isfinite(v) else (
+            HOLDS if abs(v - ref) <= DAMAGE_DEPTH_REL_TOL * ref else FAILS)
+        out.append({"claim": "fem_debond_length_135deg", "dimension": dim, "theta_deg": 135.0,
+                    "statement": f"FEM longest debond ~{ref:g} µm at 135°", "our_value": v, "paper_value": ref,
+                    "unit": "µm", "rule": f"within ±{100 * DAMAGE_DEPTH_REL_TOL:g} % of the paper", "status": status,
+                    "detail": f"longest debond {_fmt(v, 'µm')}, down to {_fmt(_num(f, 'debond_depth_um'), 'µm')} "
+                              "below the cutting plane"})
 
         # --- C5: chip morphology against Figure 29
         for th, want in PAPER_SPH_MORPHOLOGY.items():
