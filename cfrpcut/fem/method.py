@@ -392,8 +392,8 @@ def debonded_length_m(model: FemModel) -> float:
 
 
 def failed_element_depths_um(model: FemModel) -> tuple[float, float]:
-    """(in the cut, at the entry): the deepest start position of a node of an element deleted by
-    its criterion (not clipped), below the cutting plane (`surface.damage_depths_um` on the
+    """(in the cut, at the entry): the deepest start position of a node of an element deleted in
+    the run (by its criterion; not clipped), below the cutting plane (`surface.damage_depths_um` on the
     start positions, every node counted): where the failed matrix and fibre were, the FEM
     figure the paper sets against the SPH damage depth."""
     from cfrpcut.analysis.surface import cut_start_um, damage_depths_um

@@ -527,8 +527,8 @@ def render_markdown(root, forces, comparison, claims, speed, merr, not_done, bro
           "### Surface, damage, chip, quasi-statics", "",
           md(forces, ["alias", "bouncing_back_um", "bouncing_back_mean_um", "bouncing_back_std_um",
                       "actual_depth_of_cut_um", "recovery_converged",
-                      "damage_depth_um", "debond_longest_um", "chip_morphology", "chip_largest_fraction", "ke_over_ie",
-                      "energy_balance_error", "quasi_static"]), ""]
+                      "damage_depth_um", "debond_longest_um", "chip_morphology", "chip_largest_fraction",
+                      "ke_over_ie", "energy_balance_error", "quasi_static"]), ""]
     notes = forces[forces["notes"].notna()] if len(forces) else forces
     if len(notes):
         L += ["Notes:", ""] + [f"- `{r['alias']}`: {r['notes']}" for _, r in notes.iterrows()] + [""]

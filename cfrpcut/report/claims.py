@@ -9,8 +9,8 @@ at every other θ the campaign has; it fails as soon as one evaluated θ fails.
 Sources (shared/reference/data.md, "What the paper reports"): thrust SPH above FEM at every
 angle; SPH bouncing back at 0° ≈ the edge radius (5 µm); SPH damage depth 0° ~12, 45° ~24,
 90° ~24 µm, with FEM damage (failed elements) shallower; FEM longest debond at 135° ~17 µm;
-chip morphology, the paper's
-Figure 29: SPH segmented at 0°, continuous at 45° and 90°; FEM fragmented at every θ.
+chip morphology, the paper's Figure 29: SPH segmented at 0°, continuous at 45° and 90°; FEM
+fragmented at every θ.
 """
 
 from __future__ import annotations
