@@ -337,3 +337,17 @@ def test_sph_run_measures_a_surface_the_report_reads_back(tmp_path):
     m = measure_sph_frame(r.frames[len(r.frames) - 1], {"tool_start_um": np.asarray(scene.tool_start_um)},
                           attrs, anchor=frame_anchor(first, attrs), uncut=uncut_mask(first, attrs))
     assert m.valid and m.bouncing_back_um == pytest.approx(summary["bouncing_back_um"], abs=1e-4)
+
+
+def test_fem_note_tells_failure_at_the_zone_bottom_from_interface_damage():
+    """FEM interface damage (SDEG > 0.5) reaches any zone's bottom at 135°; the note then says
+    whether failure (a deleted element or a debond) did too, within one seed."""
+    from cfrpcut.fem.method import failure_at_zone_bottom
+    damaged = {"damage_at_micro_zone_bottom": True, "damage_note": "reached the bottom"}
+    held = failure_at_zone_bottom({**damaged, "failed_element_depth_um": 13.5, "debond_depth_um": 55.0}, 72.0, 1.0)
+    assert held["failure_at_micro_zone_bottom"] is False and "the zone holds the failure" in held["damage_note"]
+    for deep in ({"debond_depth_um": 71.0}, {"failed_element_depth_um": 71.5}):  # within a seed of 72
+        out = failure_at_zone_bottom({**damaged, **deep}, 72.0, 1.0)
+        assert out["failure_at_micro_zone_bottom"] is True and "damage_note" not in out  # the general note stays
+    calm = failure_at_zone_bottom({"damage_at_micro_zone_bottom": False, "debond_depth_um": 20.0}, 72.0, 1.0)
+    assert calm == {"failure_at_micro_zone_bottom": False}

@@ -407,6 +407,21 @@ def failed_element_depths_um(model: FemModel) -> tuple[float, float]:
                             cut_start_um(scene.summary()))
 
 
+def failure_at_zone_bottom(summary: dict, zone_depth_um: float, seed_um: float) -> dict:
+    """`failure_at_micro_zone_bottom`: a deleted element or a debond (not only interface damage,
+    which with the paper's interface reaches any zone's bottom: docs/fem.md "Interface damage and
+    debonding at 135°") within one seed of the micro zone's depth. When only the damage did, the
+    `damage_note` says that the zone holds the failure."""
+    deep = max(summary.get("failed_element_depth_um", 0.0), summary.get("debond_depth_um", 0.0))
+    at = bool(deep >= zone_depth_um - seed_um)
+    out: dict = {"failure_at_micro_zone_bottom": at}
+    if summary.get("damage_at_micro_zone_bottom") and not at:
+        out["damage_note"] = (f"interface damage (SDEG > 0.5) reached the micro zone's bottom ({zone_depth_um:g} µm "
+                              f"below the cutting plane), but no deleted element or debond did (the deepest: "
+                              f"{deep:.1f} µm): the zone holds the failure")
+    return out
+
+
 def surface_links(model: FemModel) -> tuple[np.ndarray, np.ndarray]:
     """Node links the frames lack, for the surface measurement (analysis.surface.measure_fem_frame):
     the tie triples (slave, master, master), always linked, and the cohesive elements, linked
@@ -518,6 +533,8 @@ def run_fem(case, writer, progress=None, scene=None, checkpoint=None) -> dict:
               "element_steps_per_s": n_el * st.step / max(r["run_s"], 1e-9)}
     summary = finish_summary(summarise(case, model, h, timing), failure, t_end)
     summary.update(run_measures(mon, h, rule, r["stopped"], case.cut.stop_when_steady))
+    summary.update(failure_at_zone_bottom(summary, float(model.scene.summary()["micro_zone_depth_um"]),
+                                          model.seed_um))
     writer.set_summary(summary)
     writer.update_provenance(ehm_zone=PROVENANCE_EHM,
                              fem_tie="tie",
