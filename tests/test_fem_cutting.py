@@ -270,6 +270,8 @@ def test_run_fem_writes_history_frames_summary(tmp_path):
     from cfrpcut.report.build import analyse_result
     keys = ("failed_element_depth_um", "debond_longest_um", "debond_depth_um")
     assert summary["failed_element_depth_um"] > 0
+    # the solver hands run_measures the depth failed material reaches (the zone-bottom flag)
+    assert isinstance(summary["failure_at_micro_zone_bottom"], bool)
     bare = dataclasses.replace(res, summary={k: v for k, v in res.summary.items() if k not in keys})
     row = analyse_result(bare)[0]
     for k in keys:

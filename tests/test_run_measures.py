@@ -160,6 +160,17 @@ def test_damage_at_the_micro_zone_bottom_is_flagged():
         assert out["damage_at_micro_zone_bottom"] is flagged
         assert ("damage_note" in out) is flagged
     assert "workpiece.micro_zone_depth_um" in out["damage_note"]
+    # FEM: interface damage reaches any zone's bottom at 135°; given the depth failed material
+    # reaches, the flag and the note tell whether failure did too, within one seed
+    mon.records[:] = [FrameRecord(1, 10.0, _surface(-1.0), 30.0)]
+    held = run_measures(mon, hist, SteadyRule(P, TR), failure_depth_um=13.5)
+    assert held["damage_at_micro_zone_bottom"] is True and held["failure_at_micro_zone_bottom"] is False
+    assert "the zone holds the failure" in held["damage_note"] and "13.5 µm" in held["damage_note"]
+    failed = run_measures(mon, hist, SteadyRule(P, TR), failure_depth_um=29.0)
+    assert failed["failure_at_micro_zone_bottom"] is True and "workpiece.micro_zone_depth_um" in failed["damage_note"]
+    mon.records[:] = [FrameRecord(1, 10.0, _surface(-1.0), 20.0)]
+    calm = run_measures(mon, hist, SteadyRule(P, TR), failure_depth_um=10.0)
+    assert calm["failure_at_micro_zone_bottom"] is False and "damage_note" not in calm
     unknown = SurfaceMonitor(None, {"tool_start_um": np.zeros(2)})
     unknown.records.append(FrameRecord(1, 10.0, _surface(-1.0), 31.5))
     assert "damage_at_micro_zone_bottom" not in run_measures(unknown, hist, SteadyRule(P, TR))
@@ -338,16 +349,3 @@ def test_sph_run_measures_a_surface_the_report_reads_back(tmp_path):
                           attrs, anchor=frame_anchor(first, attrs), uncut=uncut_mask(first, attrs))
     assert m.valid and m.bouncing_back_um == pytest.approx(summary["bouncing_back_um"], abs=1e-4)
 
-
-def test_fem_note_tells_failure_at_the_zone_bottom_from_interface_damage():
-    """FEM interface damage (SDEG > 0.5) reaches any zone's bottom at 135°; the note then says
-    whether failure (a deleted element or a debond) did too, within one seed."""
-    from cfrpcut.fem.method import failure_at_zone_bottom
-    damaged = {"damage_at_micro_zone_bottom": True, "damage_note": "reached the bottom"}
-    held = failure_at_zone_bottom({**damaged, "failed_element_depth_um": 13.5, "debond_depth_um": 55.0}, 72.0, 1.0)
-    assert held["failure_at_micro_zone_bottom"] is False and "the zone holds the failure" in held["damage_note"]
-    for deep in ({"debond_depth_um": 71.0}, {"failed_element_depth_um": 71.5}):  # within a seed of 72
-        out = failure_at_zone_bottom({**damaged, **deep}, 72.0, 1.0)
-        assert out["failure_at_micro_zone_bottom"] is True and "damage_note" not in out  # the general note stays
-    calm = failure_at_zone_bottom({"damage_at_micro_zone_bottom": False, "debond_depth_um": 20.0}, 72.0, 1.0)
-    assert calm == {"failure_at_micro_zone_bottom": False}

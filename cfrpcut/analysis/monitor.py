@@ -211,10 +211,14 @@ def first_steady_sample(x_um, fc, rule: SteadyRule, start: int, recovery_ok: boo
 
 
 def run_measures(monitor: SurfaceMonitor | None, history: dict, rule: SteadyRule | None,
-                 stopped: dict | None = None, stop_when_steady: bool = False) -> dict:
+                 stopped: dict | None = None, stop_when_steady: bool = False,
+                 failure_depth_um: float | None = None) -> dict:
     """The `/summary` fields of the surface, the damage depth, the steady flags and the stop
     (docs/results-format.md "/summary"). history: the /history columns (tool_displacement_m,
-    Fc_N_per_mm); stopped: drive_to_writer's `stopped` ({step, travel_um}) or None."""
+    Fc_N_per_mm); stopped: drive_to_writer's `stopped` ({step, travel_um}) or None;
+    failure_depth_um: where the damage depth counts more than failure (FEM: damaged
+    interfaces), the depth failed material reaches (deleted elements, debonds), for
+    `failure_at_micro_zone_bottom`."""
     out: dict = {"stop_when_steady": bool(stop_when_steady), "stopped_when_steady": stopped is not None}
     if stopped is not None:
         out["stop_step"] = int(stopped["step"])
@@ -249,10 +253,20 @@ def run_measures(monitor: SurfaceMonitor | None, history: dict, rule: SteadyRule
             tol = monitor.resolution_um if np.isfinite(monitor.resolution_um) else 0.0
             at_bottom = bool(dd >= mz - tol)
             out["damage_at_micro_zone_bottom"] = at_bottom
-            if at_bottom:
+            failed_at_bottom = at_bottom
+            if failure_depth_um is not None:
+                # with the paper's interface, SDEG > 0.5 reaches any zone's bottom at 135° while
+                # failure stops above it (docs/fem.md "Interface damage and debonding at 135°")
+                failed_at_bottom = bool(failure_depth_um >= mz - tol)
+                out["failure_at_micro_zone_bottom"] = failed_at_bottom
+            if failed_at_bottom:
                 out["damage_note"] = (f"damage reached the micro zone's bottom ({mz:g} µm below the cutting plane): "
                                       "damage_depth_um is a lower bound, and the EHM below, which cannot fail, may "
                                       "shape the cut; a deeper workpiece.micro_zone_depth_um shows whether it does")
+            elif at_bottom:
+                out["damage_note"] = (f"interface damage (SDEG > 0.5) reached the micro zone's bottom ({mz:g} µm "
+                                      f"below the cutting plane), but no failed material did (the deepest: "
+                                      f"{failure_depth_um:.1f} µm): the zone holds the failure")
         if monitor.note:
             out["surface_note"] = monitor.note
     else:

@@ -425,6 +425,16 @@ def damage_depths_um(pos_um, damaged, bulk, cutting_plane_y_um: float, offset_um
             damage_depth_um(pos, np.asarray(damaged, bool) & entry, bulk, cutting_plane_y_um, offset_um))
 
 
+def deleted_element_depths_um(start_pos_um, elements, deleted, cutting_plane_y_um: float,
+                              cut_start_x_um: float) -> tuple[float, float]:
+    """(in the cut, at the entry): `damage_depths_um` of every node of the deleted elements at
+    its start position (where the failed matrix and fibre were; FEM's failed-element depth)."""
+    pos = np.asarray(start_pos_um, dtype=np.float64)
+    nodes = np.zeros(pos.shape[0], bool)
+    nodes[np.unique(np.asarray(elements)[np.asarray(deleted, bool)])] = True
+    return damage_depths_um(pos, nodes, np.ones_like(nodes), cutting_plane_y_um, 0.0, cut_start_x_um)
+
+
 def cut_start_um(scene_attrs) -> float:
     """Where the cut is past its entry transient (µm): the tool's first contact + the depth of
     cut (DESIGN.md's transient). The surface window lies after it, and the damage depth counts

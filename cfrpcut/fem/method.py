@@ -392,34 +392,16 @@ def debonded_length_m(model: FemModel) -> float:
 
 
 def failed_element_depths_um(model: FemModel) -> tuple[float, float]:
-    """(in the cut, at the entry): the deepest start position of a node of an element deleted in
-    the run (by its criterion; not clipped), below the cutting plane (`surface.damage_depths_um` on the
-    start positions, every node counted): where the failed matrix and fibre were, the FEM
-    figure the paper sets against the SPH damage depth."""
-    from cfrpcut.analysis.surface import cut_start_um, damage_depths_um
+    """(in the cut, at the entry): `surface.deleted_element_depths_um` of the elements deleted in
+    the run (by their criterion; not the clipped ones): where the failed matrix and fibre were,
+    the FEM figure the paper sets against the SPH damage depth."""
+    from cfrpcut.analysis.surface import cut_start_um, deleted_element_depths_um
     d, scene = model.state.method, model.scene
     deleted = d["alive"] <= 0.0
     if model.clipped is not None:
         deleted &= ~model.clipped
-    nodes = np.zeros(model.mesh.nodes_um.shape[0], bool)
-    nodes[np.unique(d["quads"][deleted])] = True
-    return damage_depths_um(model.mesh.nodes_um, nodes, np.ones_like(nodes), scene.cutting_plane_y_um, 0.0,
-                            cut_start_um(scene.summary()))
-
-
-def failure_at_zone_bottom(summary: dict, zone_depth_um: float, seed_um: float) -> dict:
-    """`failure_at_micro_zone_bottom`: a deleted element or a debond (not only interface damage,
-    which with the paper's interface reaches any zone's bottom: docs/fem.md "Interface damage and
-    debonding at 135°") within one seed of the micro zone's depth. When only the damage did, the
-    `damage_note` says that the zone holds the failure."""
-    deep = max(summary.get("failed_element_depth_um", 0.0), summary.get("debond_depth_um", 0.0))
-    at = bool(deep >= zone_depth_um - seed_um)
-    out: dict = {"failure_at_micro_zone_bottom": at}
-    if summary.get("damage_at_micro_zone_bottom") and not at:
-        out["damage_note"] = (f"interface damage (SDEG > 0.5) reached the micro zone's bottom ({zone_depth_um:g} µm "
-                              f"below the cutting plane), but no deleted element or debond did (the deepest: "
-                              f"{deep:.1f} µm): the zone holds the failure")
-    return out
+    return deleted_element_depths_um(model.mesh.nodes_um, d["quads"], deleted, scene.cutting_plane_y_um,
+                                     cut_start_um(scene.summary()))
 
 
 def surface_links(model: FemModel) -> tuple[np.ndarray, np.ndarray]:
@@ -532,9 +514,8 @@ def run_fem(case, writer, progress=None, scene=None, checkpoint=None) -> dict:
               "wall_time_s": time.perf_counter() - t0, "build_time_s": model.build_s,
               "element_steps_per_s": n_el * st.step / max(r["run_s"], 1e-9)}
     summary = finish_summary(summarise(case, model, h, timing), failure, t_end)
-    summary.update(run_measures(mon, h, rule, r["stopped"], case.cut.stop_when_steady))
-    summary.update(failure_at_zone_bottom(summary, float(model.scene.summary()["micro_zone_depth_um"]),
-                                          model.seed_um))
+    failed = max(summary["failed_element_depth_um"], summary.get("debond_depth_um", 0.0))
+    summary.update(run_measures(mon, h, rule, r["stopped"], case.cut.stop_when_steady, failed))
     writer.set_summary(summary)
     writer.update_provenance(ehm_zone=PROVENANCE_EHM,
                              fem_tie="tie",

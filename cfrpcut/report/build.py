@@ -382,13 +382,9 @@ def _frames_fem(res, row, last, notes) -> None:
         row["damage_depth_kind"] = FEM_DAMAGE_KIND
         notes.append("FEM damage depth and surface from the frames, without the cohesive/tie links")
     if not np.isfinite(row["failed_element_depth_um"]) and "element_alive" in first:
-        # fem.method.failed_element_depths_um on the frames: start positions of the nodes of
-        # the elements alive at the start and deleted since
-        gone = np.asarray(first["element_alive"], bool) & ~ea
-        nodes = np.zeros(pos0.shape[0], bool)
-        nodes[np.unique(el[gone])] = True
-        row["failed_element_depth_um"] = surface.damage_depths_um(
-            pos0, nodes, np.ones_like(nodes), y_cut, 0.0, surface.cut_start_um(a))[0]
+        # as fem.method.failed_element_depths_um: the elements alive at the start, deleted since
+        row["failed_element_depth_um"] = surface.deleted_element_depths_um(
+            pos0, el, np.asarray(first["element_alive"], bool) & ~ea, y_cut, surface.cut_start_um(a))[0]
     if not np.isfinite(row["debond_longest_um"]):
         from cfrpcut.analysis.debond import debonding_of_frames
         db = debonding_of_frames(first, last, y_cut)
