@@ -28,7 +28,7 @@ from cfrpcut.config.case import FemMethod
 from cfrpcut.engine import layout as L
 from cfrpcut.engine.driver import run
 from cfrpcut.fem import step as S
-from cfrpcut.fem.method import build_model
+from cfrpcut.fem.method import build_model, debonded, debonded_by_law
 from stability_support import assert_stable_at_cfl, largest_cfl
 
 SEED_UM = 1.0
@@ -146,6 +146,10 @@ def test_element_removed_at_its_step_and_cohesive_neighbours_fail(theta):
     touches_dead = dead[cb[:, 0]] | dead[cb[:, 1]]
     assert np.array_equal(d["calive"] <= 0.0, touches_dead)
     assert np.all(d["fc"][touches_dead] == 0.0)
+    # they count as failed interface (`debonded`), not as debonded by the law: the first
+    # deletion comes long before any interface reaches SDEG = 1 (≈ 4 µm of slip in shear)
+    assert debonded(model)[touches_dead].all()
+    assert not debonded_by_law(d["cstate"])[touches_dead].any()
     # nodes without a live element: out of contact, at rest
     lone = ~d["node_live"]
     assert np.all(st.active[lone] == 0) and np.all(st.v[lone] == 0.0)
@@ -265,6 +269,9 @@ def test_run_fem_writes_history_frames_summary(tmp_path):
     assert summary["debond_runs"] == db.n_runs > 0
     assert db.longest_um == pytest.approx(summary["debond_longest_um"], rel=1e-5)
     assert db.depth_um == pytest.approx(summary["debond_depth_um"], rel=1e-5, abs=1e-5)
+    # debonded by the law is a subset of debonded or failed: no longer, no deeper
+    assert 0.0 <= summary["debond_by_law_longest_um"] <= summary["debond_longest_um"]
+    assert 0.0 <= summary["debond_by_law_depth_um"] <= summary["debond_depth_um"]
     # the report's fallback for files without these summary figures gives the solver's
     import dataclasses
     from cfrpcut.report.build import analyse_result

@@ -378,12 +378,20 @@ def cohesive_node_damage(state: EngineState) -> np.ndarray:
     return out
 
 
+def debonded_by_law(cstate: np.ndarray) -> np.ndarray:
+    """(k,) bool: cohesive elements fully damaged by the traction–separation law (SDEG = 1 at
+    both points). A cohesive element failed by connectivity (a bulk neighbour deleted) keeps
+    the SDEG it had, below 1, so it is not among them."""
+    return cstate[:, :, 0].min(axis=1) >= 1.0
+
+
 def debonded(model: FemModel) -> np.ndarray:
-    """(k,) bool: the cohesive elements fully damaged (SDEG = 1 at both points) or failed."""
+    """(k,) bool: the cohesive elements fully damaged (`debonded_by_law`) or failed (by the law
+    or by connectivity)."""
     d = model.state.method
     if d["cnodes"].shape[0] == 0:
         return np.zeros(0, bool)
-    return (d["calive"] <= 0.0) | (d["cstate"][:, :, 0].min(axis=1) >= 1.0)
+    return (d["calive"] <= 0.0) | debonded_by_law(d["cstate"])
 
 
 def debonded_length_m(model: FemModel) -> float:
@@ -483,8 +491,10 @@ def summarise(case, model: FemModel, hist: dict, timing: dict) -> dict:
     out.update(force_and_energy_summary(case, scene, hist))
     out["failed_element_depth_um"], out["failed_element_depth_entry_um"] = failed_element_depths_um(model)
     if d["cnodes"].shape[0]:
-        out.update(debonding(model.mesh.nodes_um, d["cnodes"], model.mesh.cohesive_length_um,
-                             debonded(model), scene.cutting_plane_y_um).as_dict())
+        args = (model.mesh.nodes_um, d["cnodes"], model.mesh.cohesive_length_um)
+        out.update(debonding(*args, debonded(model), scene.cutting_plane_y_um).as_dict())
+        law = debonding(*args, debonded_by_law(d["cstate"]), scene.cutting_plane_y_um)
+        out["debond_by_law_longest_um"], out["debond_by_law_depth_um"] = law.longest_um, law.depth_um
     out["self_contact"] = bool(d["prm"][S.P_SC_ON] > 0.0)
     out["self_contact_pairs_max"] = int(d["ist"][S.I_SC_PAIRS_MAX])
     out["self_contact_deepest_um"] = float(d["wacc"][S.W_SC_DEEPEST]) * 1e6
