@@ -180,6 +180,7 @@ def result_lines(s: dict) -> list[str]:
     depth and the summary's warning (`damage_note`). Empty for a scene-only result."""
     from cfrpcut.analysis.quasistatic import KE_IE_MAX, VISCOUS_MAX
     from cfrpcut.analysis.steady import STEADY_REL_TOL
+    from cfrpcut.sph.method import COLLAPSED_VOLUME_RATIO
 
     if "Fc_mean_N_per_mm" not in s:
         return []
@@ -226,7 +227,14 @@ def result_lines(s: dict) -> list[str]:
     if "debond_longest_um" in s:
         lines.append(f"  elements deleted down to {num('failed_element_depth_um'):.1f} µm below the cutting plane; "
                      f"debonds down to {num('debond_depth_um'):.1f} µm, the longest {num('debond_longest_um'):.1f} "
-                     f"µm along one interface ({num('debonded_length_um'):.0f} µm in all)")
+                     f"µm along one interface ({num('debonded_length_um'):.0f} µm in all)"
+                     + (f"; by the interface law alone (no bulk neighbour deleted) the longest "
+                        f"{num('debond_by_law_longest_um'):.1f} µm" if "debond_by_law_longest_um" in s else ""))
+    if s.get("n_collapsed_particles", 0) > 0:
+        lines.append(f"note: {s['n_collapsed_particles']} particle(s) compressed below "
+                     f"{COLLAPSED_VOLUME_RATIO:g} of their volume (smallest V/V0 {num('min_volume_ratio'):.2g}; "
+                     f"{s.get('bad_material_points', 0)} particle-steps inverted, with zero stress): crushed "
+                     f"particles carry almost no force (docs/sph.md \"Collapsed particles\")")
     if "damage_note" in s:
         lines.append(f"note: {s['damage_note']}")
     return lines

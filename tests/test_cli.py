@@ -172,6 +172,15 @@ def test_result_lines_say_what_the_run_found():
                                 debonded_length_um=404.4))
     assert fem[4] == ("  elements deleted down to 13.5 µm below the cutting plane; debonds down to 55.0 µm, "
                       "the longest 99.0 µm along one interface (404 µm in all)")
+    assert result_lines(_summary(failed_element_depth_um=13.5, debond_depth_um=55.0, debond_longest_um=99.0,
+                                 debonded_length_um=404.4, debond_by_law_longest_um=65.05))[4].endswith(
+        "(404 µm in all); by the interface law alone (no bulk neighbour deleted) the longest 65.0 µm")
+    # SPH particles crushed to under half their volume: a note with the count and the smallest
+    sph = result_lines(_summary(n_collapsed_particles=28, min_volume_ratio=-1e-10, bad_material_points=2879))
+    assert sph[-1] == ("note: 28 particle(s) compressed below 0.5 of their volume (smallest V/V0 -1e-10; "
+                       "2879 particle-steps inverted, with zero stress): crushed particles carry almost no "
+                       "force (docs/sph.md \"Collapsed particles\")")
+    assert len(result_lines(_summary(n_collapsed_particles=0, min_volume_ratio=0.7))) == 4
     # no steady mean (NaN): the mean after the transient instead; the warning as a note
     short = result_lines(_summary(Fc_mean_N_per_mm=float("nan"), surface_measured=False,
                                   damage_note="damage reached the micro zone's bottom"))

@@ -132,3 +132,28 @@ def test_stable_at_the_largest_cfl_the_config_allows(theta, variant):
     case = small_case(theta, tensile_control=True).model_dump()
     case["method"].update(CFL_VARIANTS[variant])
     assert_stable_at_cfl(validate_case(case), largest_cfl(SphMethod), build_model, S.run_block)
+
+
+def test_volume_health_counts_collapsed_and_inverted_particles_not_removed_ones():
+    """det F is V/V₀: a particle at 0.4 of its volume and an inverted one are collapsed (below
+    0.5), one at 0.6 is not, and a removed particle (debris) does not count, however crushed."""
+    from cfrpcut.sph.method import volume_health
+    F = np.array([np.eye(2), np.diag([0.4, 1.0]), np.diag([0.6, 1.0]), [[0.0, 1.0], [1.0, 0.0]],
+                  np.diag([0.01, 1.0])])
+    removed = np.array([False, False, False, False, True])
+    assert volume_health(F, removed) == {"min_volume_ratio": -1.0, "n_collapsed_particles": 2}
+    assert volume_health(F[:3], removed[:3]) == {"min_volume_ratio": 0.4, "n_collapsed_particles": 1}
+
+
+def test_volume_health_of_a_short_cut_is_its_continuity_density(cut):
+    """The continuity density keeps ρ det F = ρ₀ (docs/sph.md), so the smallest det F of the run
+    is the smallest ρ₀/ρ: the summary's figure reads the particles' volumes."""
+    from cfrpcut.sph.method import volume_health
+    theta, model, h, _ = cut
+    d = model.state.method
+    rho0 = d["rho"] * np.linalg.det(d["F"])       # per particle, its phase's start density
+    assert np.allclose(rho0, np.round(rho0), rtol=1e-9)   # 1780, 1200, 1548 kg/m³: whole numbers
+    vh = volume_health(d["F"], d["removed"])
+    assert vh["min_volume_ratio"] == pytest.approx(np.min(rho0 / d["rho"]), rel=1e-12)
+    assert vh["n_collapsed_particles"] == np.count_nonzero(rho0 / d["rho"] < 0.5)
+    print(f"theta={theta}: smallest V/V0 {vh['min_volume_ratio']:.3f}, {vh['n_collapsed_particles']} collapsed")

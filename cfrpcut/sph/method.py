@@ -291,6 +291,23 @@ def build_model(case, scene=None) -> SphModel:
 
 
 # ------------------------------------------------------------------------------ output
+# A particle compressed below half its start volume. Not a physical state of the epoxy
+# (K = 4.9 GPa: half its volume would take GPa pressures). In the cutting runs it marks
+# particles crushed under the edge (failed matrix, at 0°), whose volume m/ρ, and with it their
+# share of every pair force, goes to ~0 (docs/sph.md "Collapsed particles").
+COLLAPSED_VOLUME_RATIO = 0.5
+
+
+def volume_health(F: np.ndarray, removed: np.ndarray) -> dict:
+    """`min_volume_ratio`: the smallest det F (= V/V₀ = ρ₀/ρ, continuity density) over the
+    particles not removed; `n_collapsed_particles`: how many are below COLLAPSED_VOLUME_RATIO
+    (inverted ones, det F ≤ 0, included)."""
+    det = F[:, 0, 0] * F[:, 1, 1] - F[:, 0, 1] * F[:, 1, 0]
+    det = det[~removed]
+    return {"min_volume_ratio": float(det.min()) if det.size else float("nan"),
+            "n_collapsed_particles": int(np.count_nonzero(det < COLLAPSED_VOLUME_RATIO))}
+
+
 def frame_of(state: EngineState) -> dict:
     """One /frames entry: positions, velocities, phase, damage, eps_pl, von Mises, alive (not
     removed as debris)."""
@@ -318,6 +335,7 @@ def summarise(case, model: SphModel, hist: dict, timing: dict) -> dict:
            "mean_neighbours": float(st.method["ist"][S.I_NNZ]) / st.n_nodes,
            "neighbour_builds": int(st.method["ist"][S.I_BUILDS]),
            "bad_material_points": int(st.method["ist"][S.I_BAD]),
+           **volume_health(st.method["F"], st.method["removed"]),
            "n_debris_removed": int(st.method["ist"][S.I_DEBRIS]),
            "n_projected": st.n_projected,
            "tool_speed_m_per_s": case.tool_speed_m_per_s,
