@@ -421,3 +421,41 @@ def test_release_ramps_the_degradation_in_over_its_steps(case):
         r = max(1.0 - step / k_rel, 0.0)
         assert release == pytest.approx([r, r], abs=1e-15)
         assert np.allclose(sig, sig_d + r * (sig_u - sig_d), rtol=1e-12, atol=1e-12 * np.abs(sig_u).max())
+
+
+def test_unilateral_damage_keeps_the_pressure_of_a_damaged_matrix_point_in_compression(case):
+    """SphParams(damage_unilateral=True) (an experiment, off by default): a damaged matrix point
+    answers with (1 − D) ŝ + p̂ I when its effective pressure p̂ < 0 and (1 − D) σ̄ when p̂ ≥ 0
+    (Eq. 1 as the paper applies it, the default); an intact point is not touched. Exact to
+    round-off (1e-12 relative): the same kernel, then the hydrostatic part put back."""
+    props = api.materials_from_case(case, fibre_angle_deg=30.0)
+    pf, pm, pe = props["fibre"], props["matrix"], props["ehm"]
+    D = pm[P.MAT_D]
+    n = 3
+    F = np.array([np.eye(2)] * n)
+    rho = np.full(n, 1200.0)
+    m = rho * 1e-12
+    shat = np.array([[-30e6, -10e6, -20e6, 5e6, 0.0, 0.0],     # p̂ = −20 MPa, damaged
+                     [30e6, 10e6, 20e6, 5e6, 0.0, 0.0],        # p̂ = +20 MPa, damaged
+                     [-30e6, -10e6, -20e6, 5e6, 0.0, 0.0]])    # compressed, intact
+    mstate = np.zeros((n, P.MAT_NSTATE))
+    mstate[:2, 2] = 1.0
+    phase = np.full(n, api.MATRIX, np.int64)
+
+    def update(unilateral):
+        stress = np.zeros((n, 6))
+        S.material_update(F.copy(), F.copy(), stress, shat.copy(), mstate.copy(), np.zeros((n, P.ORTHO_NSTATE)),
+                          phase, m, rho, pf, pm, pe, np.zeros(n), np.zeros(n), np.zeros(n, np.uint8),
+                          np.ones(n), 0.0, unilateral)
+        return stress
+
+    paper, uni = update(0.0), update(1.0)
+    tol = dict(rtol=1e-12, atol=1e-12 * 30e6)
+    assert np.allclose(paper[0], (1 - D) * shat[0], **tol)           # the default degrades it all
+    p = -20e6
+    want = (1 - D) * shat[0]
+    want[:3] += D * p                                                # = (1 − D)(ŝ + p̂I) + D p̂ I
+    assert np.allclose(uni[0], want, **tol)
+    assert np.mean(uni[0][:3]) == pytest.approx(p, rel=1e-12)         # the whole pressure
+    assert np.allclose(uni[1], paper[1], **tol)                      # tension: degraded as before
+    assert np.allclose(uni[2], paper[2], **tol) and np.allclose(uni[2], shat[2], **tol)  # intact

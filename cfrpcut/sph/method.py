@@ -80,6 +80,7 @@ class SphParams:
     hg_directional: bool = False      # spring modulus n⊗n:C:n⊗n along the pair (fibre, EHM)
     av_directional: bool = True       # viscosity signal speed along the pair, c √φ(n)
     hg_pair_state: bool = False       # pair errors carried per pair across list builds
+    damage_unilateral: bool = False   # damaged matrix keeps its full pressure in compression (step._unilateral)
 
     @property
     def h(self) -> float:
@@ -123,6 +124,7 @@ class SphParams:
         p[S.P_HG_DIR] = 1.0 if self.hg_directional else 0.0
         p[S.P_AV_DIR] = 1.0 if self.av_directional else 0.0
         p[S.P_HG_PAIR] = 1.0 if self.hg_pair_state else 0.0
+        p[S.P_UNILATERAL] = 1.0 if self.damage_unilateral else 0.0
         return p
 
 

@@ -39,7 +39,7 @@ from cfrpcut.engine.layout import (I_STARTED, I_STEP, O_ARTSTRESS, O_DAMAGE, O_D
 from cfrpcut.materials.ehm import ehm_update_plane
 from cfrpcut.materials.fibre import fibre_update_plane
 from cfrpcut.materials.matrix import flow_stress, matrix_update_plane
-from cfrpcut.materials.props import MAT_D, MAT_G, ORTHO_Q0
+from cfrpcut.materials.props import MAT_D, MAT_G, MAT_K, ORTHO_Q0
 from cfrpcut.materials.release import release_step
 from cfrpcut.sph import equations as eq
 from cfrpcut.sph.gradient import kinematics
@@ -86,6 +86,7 @@ P_HG_TANGENT = 19  # > 0: a matrix particle in plastic flow gets the tangent sti
 P_HG_DIR = 20      # > 0: the springs use each particle's modulus along the pair (hg_shape)
 P_AV_DIR = 21      # > 0: the viscosity's signal speed is the wave speed along the pair (hg_shape)
 P_HG_PAIR = 22     # > 0: the hourglass pair errors are state per pair, carried across list builds
+P_UNILATERAL = 23  # > 0: a damaged matrix particle keeps its full pressure in compression (_unilateral)
 P_RELEASE_STEPS = 24  # 0: a damaged particle's degradation applies at once; n: it ramps in over n steps
 P_DEBRIS = 25      # > 0: detached fragments are removed (sph.debris) every DEBRIS_EVERY_STEPS steps
 NPRM = 26
@@ -174,9 +175,27 @@ def _ramp_in(ph, F, stress, mstate, fstate, pf, pm, r):
         stress[j] += r * (su[j] - stress[j])
 
 
+@njit(cache=True)
+def _unilateral(stress, shat, pm, dwd):
+    """A damaged matrix point under compression (p̂ = tr σ̂ / 3 < 0) keeps its whole pressure:
+    σ = (1 − D) ŝ + p̂ I instead of (1 − D)(ŝ + p̂ I) (the hydrostatic part is the same in the
+    rotated and the unrotated frame), and, in the step it is damaged, the volumetric energy
+    D p̂²/2K is not dissipated. Returns the damage dissipation (J/m³). An experiment, off by
+    default: Eq. 1 as the paper applies it degrades compression too (docs/sph.md "Collapsed
+    particles")."""
+    p = (shat[0] + shat[1] + shat[2]) / 3.0
+    if p >= 0.0:
+        return dwd
+    for k in range(3):
+        stress[k] += pm[MAT_D] * p
+    if dwd > 0.0:
+        dwd -= pm[MAT_D] * 0.5 * p * p / pm[MAT_K]
+    return dwd
+
+
 @njit(cache=True, parallel=True)
 def material_update(F_old, F, stress, shat, mstate, fstate, phase, m, rho, pf, pm, pe,
-                    w_pl, w_dmg, bad, release, n_release):
+                    w_pl, w_dmg, bad, release, n_release, unilateral=0.0):
     """Stress of every particle from the shared kernels, by phase (independent per particle:
     prange without races). w_pl, w_dmg (n,): plastic and damage dissipation of this step per
     particle, J/m (density × current volume m/ρ); bad (n,) uint8: ok = False.
@@ -195,6 +214,8 @@ def material_update(F_old, F, stress, shat, mstate, fstate, phase, m, rho, pf, p
             release[i] = r
             if r > 0.0:
                 _ramp_in(ph, F[i], stress[i], mstate[i], fstate[i], pf, pm, r)
+        if unilateral > 0.0 and ok and ph == 0 and mstate[i, 2] > 0.5:
+            dwd = _unilateral(stress[i], shat[i], pm, dwd)
         vol = m[i] / rho[i]
         w_pl[i] = dwp * vol
         w_dmg[i] = dwd * vol
@@ -338,7 +359,7 @@ def sph_rhs(x, v, f, active, step, t, dt, out, data):
             eq.update_deformation(F_hg, rho_scr, gradv, dt)
         # 4. material update (shared kernels)
         material_update(F_old, F, stress, shat, mstate, fstate, phase, m_phys, rho, pf, pm, pe,
-                        w_pl, w_dmg, bad, release, prm[P_RELEASE_STEPS])
+                        w_pl, w_dmg, bad, release, prm[P_RELEASE_STEPS], prm[P_UNILATERAL])
         for i in range(n):                     # serial sums: thread-independent
             wacc[W_PLASTIC] += w_pl[i]
             wacc[W_DAMAGE] += w_dmg[i]
