@@ -265,7 +265,7 @@ def rotate_then_stretch(case, theta_deg, n_rot=900, n_str=100):
         F_old[:] = F
         eq.update_deformation(F, rho, gradv, dt)
         S.material_update(F_old, F, stress, shat, mstate, fstate, phase, m, rho, pf,
-                          props["matrix"], props["ehm"], w_pl, w_dmg, bad, np.ones(n), 0.0)
+                          props["matrix"], props["ehm"], w_pl, w_dmg, bad, np.ones(n), 0.0, 0.0)
 
     update(np.zeros((n, 2, 2)), 0.0)                    # the pre-stress σ0(F0)
     sig0 = stress.copy()
@@ -403,7 +403,7 @@ def test_release_ramps_the_degradation_in_over_its_steps(case):
 
     def update(release, n_rel):
         S.material_update(F_old, F, stress, shat, mstate, fstate, phase, m, rho, pf, pm, pe,
-                          w_pl, w_dmg, bad, release, float(n_rel))
+                          w_pl, w_dmg, bad, release, float(n_rel), 0.0)
         return stress.copy()
 
     sig_d = update(np.ones(2), 0)                        # the degraded stress, at once
@@ -411,7 +411,7 @@ def test_release_ramps_the_degradation_in_over_its_steps(case):
     intact_f[1, 0] = 0.0                                 # the same point, not degraded
     sig_u = sig_d.copy()
     S.material_update(F_old, F, sig_u, shat.copy(), np.zeros_like(mstate), intact_f, phase, m, rho,
-                      pf, pm, pe, w_pl, w_dmg, bad, np.ones(2), 0.0)
+                      pf, pm, pe, w_pl, w_dmg, bad, np.ones(2), 0.0, 0.0)
     D = pm[P.MAT_D]
     assert np.allclose(sig_u[0] * (1.0 - D), sig_d[0], rtol=1e-12, atol=0.0)
     assert not np.allclose(sig_u[1], sig_d[1], rtol=1e-3)
@@ -459,3 +459,39 @@ def test_unilateral_damage_keeps_the_pressure_of_a_damaged_matrix_point_in_compr
     assert np.mean(uni[0][:3]) == pytest.approx(p, rel=1e-12)         # the whole pressure
     assert np.allclose(uni[1], paper[1], **tol)                      # tension: degraded as before
     assert np.allclose(uni[2], paper[2], **tol) and np.allclose(uni[2], shat[2], **tol)  # intact
+
+
+def test_unilateral_damage_keeps_the_volumetric_energy_of_a_point_damaged_in_compression(case):
+    """In the step a matrix point is damaged (ω_D reaches 1) the kernel books D·W̄e as damage
+    dissipation, W̄e = p̂²/2K + ŝ:ŝ/4G; with damage_unilateral under compression the volumetric
+    part D p̂²/2K stays stored (the pressure is kept), so exactly that much less is booked. In
+    tension both book D·W̄e. Per particle, × its volume m/ρ (1e-12 relative)."""
+    props = api.materials_from_case(case, fibre_angle_deg=30.0)
+    pf, pm, pe = props["fibre"], props["matrix"], props["ehm"]
+    D, K, G = pm[P.MAT_D], pm[P.MAT_K], pm[P.MAT_G]
+    F = np.array([np.eye(2)] * 2)
+    rho = np.full(2, 1200.0)
+    m = rho * 1e-12
+    shat = np.array([[-30e6, -10e6, -20e6, 5e6, 0.0, 0.0],     # p̂ = −20 MPa
+                     [30e6, 10e6, 20e6, 5e6, 0.0, 0.0]])       # p̂ = +20 MPa
+    mstate = np.zeros((2, P.MAT_NSTATE))
+    mstate[:, 1] = 1.0                                         # ω_D = 1: damaged in this step
+    phase = np.full(2, api.MATRIX, np.int64)
+
+    def booked(unilateral):
+        w_dmg, ms = np.zeros(2), mstate.copy()
+        S.material_update(F.copy(), F.copy(), np.zeros((2, 6)), shat.copy(), ms, np.zeros((2, P.ORTHO_NSTATE)),
+                          phase, m, rho, pf, pm, pe, np.zeros(2), w_dmg, np.zeros(2, np.uint8),
+                          np.ones(2), 0.0, unilateral)
+        assert np.all(ms[:, 2] == 1.0)
+        return w_dmg
+
+    vol = m / rho
+    p = shat[:, :3].mean(axis=1)
+    dev = shat.copy()
+    dev[:, :3] -= p[:, None]
+    we = 0.5 * p ** 2 / K + 0.25 * (np.sum(dev[:, :3] ** 2, axis=1) + 2.0 * np.sum(dev[:, 3:] ** 2, axis=1)) / G
+    assert booked(0.0) == pytest.approx(D * we * vol, rel=1e-12)
+    want = D * we * vol
+    want[0] -= D * 0.5 * p[0] ** 2 / K * vol[0]
+    assert booked(1.0) == pytest.approx(want, rel=1e-12)

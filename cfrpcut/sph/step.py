@@ -195,14 +195,15 @@ def _unilateral(stress, shat, pm, dwd):
 
 @njit(cache=True, parallel=True)
 def material_update(F_old, F, stress, shat, mstate, fstate, phase, m, rho, pf, pm, pe,
-                    w_pl, w_dmg, bad, release, n_release, unilateral=0.0):
+                    w_pl, w_dmg, bad, release, n_release, unilateral):
     """Stress of every particle from the shared kernels, by phase (independent per particle:
     prange without races). w_pl, w_dmg (n,): plastic and damage dissipation of this step per
     particle, J/m (density × current volume m/ρ); bad (n,) uint8: ok = False.
     n_release > 0 (an experiment, off by default): the degradation of a damaged matrix or
     fibre particle ramps in over n_release steps from the step it is damaged (release (n,)
     falls from 1 by 1/n_release a step; `_ramp_in`); its damage dissipation stays booked at
-    that step, as the kernel computes it."""
+    that step, as the kernel computes it. unilateral > 0 (an experiment, off by default): a
+    damaged matrix particle keeps its pressure in compression (`_unilateral`)."""
     n = F.shape[0]
     for i in prange(n):
         ok, dwp, dwd = _material_point(phase[i], F_old[i], F[i], stress[i], shat[i], mstate[i],
