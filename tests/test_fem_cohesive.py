@@ -197,10 +197,14 @@ def test_monotonic_opening_dissipates_gc_and_peaks_at_the_strength():
         total += dw[0]
         peak = max(peak, tr[0, 0, 0])
     # the law dissipates Gc per unit area exactly for a fixed mode (any step size), and the
-    # element integrates it over its length ℓ: Gc·ℓ to roundoff; the peak traction is N to
-    # the step's resolution (δ0 is hit within one step of 1.2 δf/480)
+    # element integrates it over its length ℓ: Gc·ℓ to roundoff. The traction never exceeds
+    # N (roundoff), and the first sample past δ0 lies within one step Δ = 1.2 δf/480 of it on
+    # the linear softening branch, where the traction falls by N Δ/(δf − δ0) per step of
+    # opening: the peak sampled is N to that resolution (≈ 2.5e-3; δ0 < Δ, so the rising
+    # branch, K per unit opening, resolves nothing)
     assert total == pytest.approx(GC * ELL, rel=1e-9)
-    assert peak == pytest.approx(N_STR, rel=1.2 * df / 480 / d0)
+    step = 1.2 * df / 480
+    assert N_STR * (1.0 - step / (df - d0)) <= peak <= N_STR * (1.0 + 1e-12)
     assert np.all(state[0, :, 0] == 1.0)
     fc, tr, _, _ = run_forces(x, cn, state)
     assert np.all(fc == 0.0)                        # fully separated: no traction

@@ -117,43 +117,57 @@ def test_energy_residual_and_hourglass(cut):
     assert np.all(h["hourglass_J"] >= -1e-12 * w)  # a potential plus a dissipation: never < 0
 
 
-def _step_until_deletion(theta, max_steps=6000):
-    model = build_model(small_case(theta))
-    st = model.state
+def _criterion_flag(d):
+    return np.where(d["phase"] == 0, d["mstate"][:, 3] > 0.5, d["fstate"][:, 1] > 0.5)
+
+
+def _check_deletion_invariants(st, n_deleted_before):
+    """After a step: every element flagged by its criterion is gone (removed at that step) and
+    no other; a cohesive element has failed iff one of its bulk elements is gone or its own
+    law reached SDEG = 1; failed ones carry no force; nodes left without a live element are out
+    of contact and at rest. Returns (dead, cohesive touching a dead element, lone nodes)."""
     d = st.method
-    run(st, S.run_block, n_steps=1, block_steps=1)
-    while d["ist"][S.I_DELETED] == 0 and st.step < max_steps:
-        # after every step no live element may carry its criterion's flag: removal is at that step
-        flag = np.where(d["phase"] == 0, d["mstate"][:, 3] > 0.5, d["fstate"][:, 1] > 0.5)
-        assert not np.any(flag & (d["alive"] > 0.0))
-        run(st, S.run_block, n_steps=1, block_steps=1)
-    return model
+    dead = d["alive"] <= 0.0
+    assert np.array_equal(dead, _criterion_flag(d))
+    if d["ist"][S.I_DELETED] > n_deleted_before:
+        assert d["ist"][S.I_LAST_DELETE_STEP] == st.step       # removed in the step it fired
+    assert np.all(d["stress"][dead] == 0.0) and np.all(d["fe_s"][dead] == 0.0)
+    cb = d["cbulk"]
+    touches_dead = dead[cb[:, 0]] | dead[cb[:, 1]]
+    by_law = debonded_by_law(d["cstate"])
+    assert np.array_equal(d["calive"] <= 0.0, touches_dead | by_law)
+    assert np.all(d["fc"][d["calive"] <= 0.0] == 0.0)
+    lone = ~d["node_live"]
+    assert np.all(st.active[lone] == 0) and np.all(st.v[lone] == 0.0)
+    return dead, touches_dead, lone
 
 
 @pytest.mark.parametrize("theta", [90.0])
 def test_element_removed_at_its_step_and_cohesive_neighbours_fail(theta):
-    model = _step_until_deletion(theta)
+    """Step by step from the first step until a deletion has failed a cohesive element by
+    connectivity and left a node without a live element (at 90° the first deletion is at
+    step ~1930, the first cohesive neighbour and the first lone node follow by ~2200), the
+    invariants of `_check_deletion_invariants` after every step."""
+    model = build_model(small_case(theta))
+    assert model.n_clipped == 0          # at 90° nothing is clipped: every death is a deletion
     st = model.state
     d = st.method
-    assert d["ist"][S.I_DELETED] > 0, "no element reached its criterion in the short cut"
-    assert d["ist"][S.I_LAST_DELETE_STEP] == st.step          # removed in the step it fired
-    dead = d["alive"] <= 0.0
-    flag = np.where(d["phase"] == 0, d["mstate"][:, 3] > 0.5, d["fstate"][:, 1] > 0.5)
-    assert np.array_equal(dead, flag)                          # exactly the flagged ones
-    assert np.all(d["stress"][dead] == 0.0) and np.all(d["fe_s"][dead] == 0.0)
-    # cohesive neighbours: failed iff one of their bulk elements is gone
-    cb = d["cbulk"]
-    touches_dead = dead[cb[:, 0]] | dead[cb[:, 1]]
-    assert np.array_equal(d["calive"] <= 0.0, touches_dead)
-    assert np.all(d["fc"][touches_dead] == 0.0)
-    # they count as failed interface (`debonded`), not as debonded by the law: the first
-    # deletion comes long before any interface reaches SDEG = 1 (≈ 4 µm of slip in shear)
+    n_del = 0
+    while st.time < model.t_end:
+        run(st, S.run_block, n_steps=1, block_steps=1)
+        dead, touches_dead, lone = _check_deletion_invariants(st, n_del)
+        n_del = d["ist"][S.I_DELETED]
+        if touches_dead.any() and lone.any():
+            break
+    assert n_del > 0, "no element reached its criterion in the short cut"
+    assert touches_dead.any(), "no cohesive element failed by connectivity in the short cut"
+    assert lone.any(), "no deletion left a node without a live element"
+    # the connectivity failures count as failed interface (`debonded`), not as debonded by the
+    # law: the first deletions come long before any interface reaches SDEG = 1 (≈ 4 µm of
+    # slip in shear)
     assert debonded(model)[touches_dead].all()
     assert not debonded_by_law(d["cstate"])[touches_dead].any()
-    # nodes without a live element: out of contact, at rest
-    lone = ~d["node_live"]
-    assert np.all(st.active[lone] == 0) and np.all(st.v[lone] == 0.0)
-    print(f"theta={theta}: first deletion at step {st.step}: {int(dead.sum())} element(s), "
+    print(f"theta={theta}: at step {st.step}: {int(dead.sum())} element(s) deleted, "
           f"{int(touches_dead.sum())} cohesive failed by connectivity, {int(lone.sum())} node(s) frozen")
 
 
@@ -168,7 +182,7 @@ def test_release_ramps_the_stress_to_zero_over_its_steps_then_deletes():
     st = model.state
     d = st.method
     run(st, S.run_block, n_steps=1, block_steps=1)
-    flag = lambda: np.where(d["phase"] == 0, d["mstate"][:, 3] > 0.5, d["fstate"][:, 1] > 0.5)  # noqa: E731
+    flag = lambda: _criterion_flag(d)  # noqa: E731
     while not flag().any() and st.step < 6000:
         assert np.all(d["release"] == 1.0) and d["ist"][S.I_DELETED] == 0
         run(st, S.run_block, n_steps=1, block_steps=1)

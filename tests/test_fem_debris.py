@@ -1,5 +1,6 @@
-"""Debris removal (`damage.fem.remove_debris`, fem/debris.py): which fragments are marked, and a
-cut that removes them still closes its energy balance."""
+"""Debris removal (`damage.fem.remove_debris`, fem/debris.py): which fragments are marked, a
+fragment cut loose is removed with its energy booked, and the search leaves a cut that frees
+none unchanged."""
 
 import numpy as np
 import pytest
@@ -119,16 +120,21 @@ def test_a_fragment_cut_loose_is_removed_with_its_energy_booked_as_eroded(mass_f
 
 
 @pytest.mark.parametrize("theta", [45.0, 135.0])
-def test_a_cut_with_debris_removal_closes_its_energy_balance(theta):
-    """With the option on, a short cut runs and closes its balance within the issue's 5 % of
-    the tool work, as without it (so short a cut frees no fragment; the removal itself is
-    checked on the patch above)."""
-    model = build_model(small_case(theta, remove_debris=True))
-    st = model.state
-    d = st.method
-    run(st, S.run_block, t_end=model.t_end)
-    h = st.history_dict()
-    w = h["external_tool_J"][-1] - h["external_tool_J"][0]
-    assert np.max(np.abs(h["residual_J"])) < 0.05 * w
-    print(f"theta={theta}: {int(d['ist'][S.I_DEBRIS])} element(s) removed as debris, "
-          f"{int(d['ist'][S.I_DELETED])} deleted in all")
+def test_the_search_in_a_cut_that_frees_no_fragment_changes_nothing(theta):
+    """With the option on, a short cut that frees no fragment (so short a cut frees none; the
+    removal itself is checked on the patch above) runs the search every 100 steps and must
+    leave the run as it was: the same history, bit for bit, as with the option off, so the
+    search has no side effect on the state."""
+    hists = []
+    for remove in (True, False):
+        model = build_model(small_case(theta, remove_debris=remove))
+        st = model.state
+        run(st, S.run_block, t_end=model.t_end)
+        assert st.step > 100                      # the search ran
+        if remove:
+            assert st.method["ist"][S.I_DEBRIS] == 0
+        hists.append(st.history_dict())
+    on, off = hists
+    assert on.keys() == off.keys()
+    for k in on:
+        assert np.array_equal(on[k], off[k]), k

@@ -67,9 +67,17 @@ def test_phase_matches_the_layer_pattern_away_from_kinks():
 
 
 def test_fibre_wave_speed_constant():
-    # √(C11/ρ) with C11 from the inverse compliance of Table 1: 236.5 GPa → 11.53 km/s
-    assert quality.fibre_axial_modulus_Pa() == pytest.approx(236.5e9, rel=2e-3)
-    assert quality.fibre_axial_wave_speed() == pytest.approx(11527.0, rel=2e-3)
+    # √(C11/ρ) with C11 the (1,1) entry of the inverse compliance of Table 1 (≈ 236.5 GPa,
+    # 11.53 km/s). For a transversely isotropic solid (axis 1, E2 = E3, ν13 = ν12, ν32 = ν23)
+    # the inverse in closed form is C11 = E1 (1 − ν23) / (1 − ν23 − 2 ν12 ν21), ν21 = ν12 E2/E1;
+    # the fibre is orthotropic only through G23, which C11 does not involve: equal to round-off
+    f = data.FIBRE
+    E1, E2, n12, n23 = f["E1_GPa"] * 1e9, f["E2_GPa"] * 1e9, f["nu12"], f["nu23"]
+    n21 = n12 * E2 / E1
+    c11 = E1 * (1 - n23) / (1 - n23 - 2 * n12 * n21)
+    assert quality.fibre_axial_modulus_Pa() == pytest.approx(c11, rel=1e-12)
+    assert quality.fibre_axial_wave_speed() == pytest.approx(
+        math.sqrt(c11 / data.FIBRE_DENSITY_KG_PER_M3), rel=1e-12)
 
 
 @pytest.mark.parametrize("theta", [0, 15, 90, 165])

@@ -70,7 +70,8 @@ def test_mean_derivatives_reproduce_linear_fields():
         xe = X[q[e]]
         # Σ_a x_ai b_aj = δ_ij and Σ_a b_a = 0 (exact for the bilinear quad; roundoff only)
         assert np.allclose(xe.T @ b[e], np.eye(2), atol=1e-12)
-        assert np.allclose(b[e].sum(axis=0), 0.0, atol=1e-3)  # 1/m scale ~1e6: 1e-3 is roundoff
+        # b ~ 1/h ~ 1e6 1/m: the sum of four such terms is zero to ~1e-16 · 1e6 · a few
+        assert np.allclose(b[e].sum(axis=0), 0.0, atol=1e-9 * np.abs(b[e]).max())
         shoelace = 0.5 * sum(xe[k, 0] * xe[(k + 1) % 4, 1] - xe[(k + 1) % 4, 0] * xe[k, 1] for k in range(4))
         assert a[e] == pytest.approx(shoelace, rel=1e-12)
 

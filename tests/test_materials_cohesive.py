@@ -80,10 +80,12 @@ def test_fracture_energy_pure_modes(mode):
     assert diss == pytest.approx(GC, rel=1e-2)
     assert diss == pytest.approx(GC, rel=1e-9)
     assert work_of_tractions(path, res) == pytest.approx(GC, rel=1e-2)
-    # peak traction = strength, reached at δ0 = strength/K
+    # peak traction = strength, reached at δ0 = strength/K: never above it (roundoff), and the
+    # first sample past δ0 lies within one step Δs of it on the linear softening branch, whose
+    # traction falls by strength·Δs/(δf − δ0) per step (≈ 6e-4 here)
     peak = max(np.linalg.norm(r[0]) for r in res)
     assert peak <= strength * (1 + 1e-12)
-    assert peak > strength * (1 - 2 * (s[1] - s[0]) * K / strength)
+    assert peak >= strength * (1 - (s[1] - s[0]) / (df - strength / K))
 
 
 def test_secant_unloading_reloading_and_no_healing():

@@ -146,14 +146,23 @@ def test_volume_health_counts_collapsed_and_inverted_particles_not_removed_ones(
 
 
 def test_volume_health_of_a_short_cut_is_its_continuity_density(cut):
-    """The continuity density keeps ρ det F = ρ₀ (docs/sph.md), so the smallest det F of the run
-    is the smallest ρ₀/ρ: the summary's figure reads the particles' volumes."""
+    """The continuity density keeps ρ det F = ρ₀ (docs/sph.md), with ρ₀ each particle's
+    phase density from the config (Table 1's densities, docs/materials.md), so the smallest
+    det F of the run is the smallest ρ₀/ρ: the summary's figure reads the particles' volumes."""
     from cfrpcut.sph.method import volume_health
-    theta, model, h, _ = cut
+    from cfrpcut.sph.particles import EHM, FIBRE, MATRIX
+    theta, model, h, tc = cut
     d = model.state.method
-    rho0 = d["rho"] * np.linalg.det(d["F"])       # per particle, its phase's start density
-    assert np.allclose(rho0, np.round(rho0), rtol=1e-9)   # 1780, 1200, 1548 kg/m³: whole numbers
+    mat = small_case(theta, tc).materials
+    rho0 = np.select([d["phase"] == MATRIX, d["phase"] == FIBRE, d["phase"] == EHM],
+                     [mat.matrix.density_kg_per_m3, mat.fibre.density_kg_per_m3,
+                      mat.ehm.density_kg_per_m3], np.nan)
+    # det F and ρ are advanced by separate updates (F from ∇v, ρ by the continuity equation
+    # with the same ∇v, docs/sph.md "Deformation gradient and density"): their product stays
+    # ρ₀ to the roundoff of the ~10⁴ steps (1e-9)
+    assert np.allclose(d["rho"] * np.linalg.det(d["F"]), rho0, rtol=1e-9, atol=0.0)
     vh = volume_health(d["F"], d["removed"])
-    assert vh["min_volume_ratio"] == pytest.approx(np.min(rho0 / d["rho"]), rel=1e-12)
-    assert vh["n_collapsed_particles"] == np.count_nonzero(rho0 / d["rho"] < 0.5)
+    live = ~d["removed"].astype(bool)
+    assert vh["min_volume_ratio"] == pytest.approx(np.min((rho0 / d["rho"])[live]), rel=1e-9)
+    assert vh["n_collapsed_particles"] == np.count_nonzero((rho0 / d["rho"] < 0.5) & live)
     print(f"theta={theta}: smallest V/V0 {vh['min_volume_ratio']:.3f}, {vh['n_collapsed_particles']} collapsed")

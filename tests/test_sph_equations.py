@@ -8,7 +8,7 @@ from sph_support import RHO_MATRIX, Sim, lattice
 from cfrpcut.sph import equations as eq
 from cfrpcut.sph.ghosts import Ghosts
 from cfrpcut.sph.gradient import LAMBDA_FLOOR, kinematics
-from cfrpcut.sph.kernels import CUBIC_SPLINE, WENDLAND_C2, kernel_w
+from cfrpcut.sph.kernels import CUBIC_SPLINE, WENDLAND_C2, kernel_f_many, kernel_w
 from cfrpcut.sph.neighbours import build_verlet
 
 DX = 1e-6
@@ -420,7 +420,17 @@ def test_ghosts_give_full_support_at_the_planes(kind_of):
     lamb = np.zeros(441)
     correction_matrices(xb, np.full(441, DX * DX), stb, nbb, H, WENDLAND_C2, LAMBDA_FLOOR, lcb, lamb)
     bulk = lamb[220]
-    assert abs(bulk - 0.97392) < 1e-5
+    # the same lattice sum in numpy over the offsets within 2h: on a square lattice B is
+    # isotropic, λ = B_xx = −Σ V F(r) dx² (to the round-off of ~20 terms), and it is the
+    # midpoint rule of ∫ −F(r) r_x² dA = 1 (the normalised kernel), so near 1 at h = 1.3 Δx
+    k = np.arange(-3, 4) * DX
+    ox, oy = (a.ravel() for a in np.meshgrid(k, k))
+    r = np.hypot(ox, oy)
+    near = (r > 0.0) & (r < 2 * H)
+    f = np.empty(np.count_nonzero(near))
+    kernel_f_many(WENDLAND_C2, r[near], H, f)
+    assert bulk == pytest.approx(-np.sum(DX * DX * f * ox[near] ** 2), rel=1e-12)
+    assert abs(bulk - 1.0) < 0.05
     # same neighbours in a different order: equal to the round-off of ~20 terms
     assert np.allclose(lam[: len(x)][mid], bulk, rtol=1e-13)
     assert np.allclose(lc[: len(x)][mid][:, 0, 1], 0.0, atol=1e-12)

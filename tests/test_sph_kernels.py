@@ -25,7 +25,8 @@ def test_kernel_integrates_to_one_and_gradient_is_derivative(kind):
     integral = (r[1] - r[0]) / 3 * (f[0] + f[-1] + 4 * f[1:-1:2].sum() + 2 * f[2:-1:2].sum())
     assert abs(integral - 1.0) < 1e-10
     # F = (1/r) dW/dr against a central difference (step 1e-6 h: truncation ~1e-12 relative,
-    # round-off ~1e-10 relative), away from the cubic spline's knot at q = 1
+    # round-off ~1e-10 relative, up to 4e-10 at q = 1.95 where dW/dr → 0; 1e-8 leaves a
+    # margin of 25), away from the cubic spline's knot at q = 1
     rr = np.array([0.3, 0.77, 1.2, 1.7, 1.95]) * h
     eps = 1e-6 * h
     wp = np.empty_like(rr)
@@ -35,7 +36,7 @@ def test_kernel_integrates_to_one_and_gradient_is_derivative(kind):
     kernel_w_many(kind, rr - eps, h, wm)
     kernel_f_many(kind, rr, h, fk)
     num = (wp - wm) / (2 * eps) / rr
-    assert np.allclose(fk, num, rtol=1e-6, atol=0.0)
+    assert np.allclose(fk, num, rtol=1e-8, atol=0.0)
     # compact support
     out = np.empty(2)
     kernel_w_many(kind, np.array([2 * h, 2.5 * h]), h, out)

@@ -66,11 +66,15 @@ def test_plate_in_tension_stable_with_control(tc_mode, tc_coef, pair_state):
     r = run_plate(tc_mode, tc_coef, steps=5000, pair_state=pair_state)
     assert r["min_pair"] >= 0.5
     # "uniform within 2 %": the stress *field* — the kernel (Shepard) average of the particle
-    # stresses, what the particles represent — its rms over the particles, and every
-    # cross-section's mean (the force the section carries). Measured with the hourglass
-    # control: 1.5 %, 1.2 %, 0.8 %; with the artificial stress 1.4 %, 2.0 %, 0.7 %. The 1 %
-    # disorder leaves a per-particle scatter (max 3 % / 6.5 %) that balances the symmetric
-    # form's zeroth-order error on a disordered set (docs/sph.md); it is bounded, not growing
+    # stresses, what the particles represent — its largest deviation over the inner particles,
+    # and every cross-section's mean (the force the section carries). The 1 % disorder leaves
+    # a per-particle scatter that balances the symmetric form's zeroth-order error on a
+    # disordered set (docs/sph.md); it is bounded, not growing. Measured (field max, section
+    # max, particle rms, particle max): hourglass control 1.5 %, 0.8 %, 1.2 %, 3 %; artificial
+    # stress 1.4 %, 0.7 %, 2.0 %, 6.5 %. The shipped control (hourglass) also keeps the
+    # particles within 2 % rms and 5 % max; the artificial stress (an alternative, not shipped)
+    # does not meet the per-particle 2 % rms, so only its field, its sections and a bound on
+    # its particles (no growth: 10 %; without control the field is off by > 20 %) are asserted
     assert r["smooth_dev"] < 0.02
     assert r["col_dev"] < 0.02
     if tc_mode == eq.TENSILE_HOURGLASS:

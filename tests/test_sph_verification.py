@@ -127,8 +127,9 @@ def test_longitudinal_pulse_speed_with_shared_materials(case, which):
     # shipped config acts only on compressing pairs; measured 0.96-0.98)
     assert 0.95 < att < 1.02, att
     # uniaxial strain: the lateral motion stays small (measured 0.8 % of V for the matrix,
-    # 0.1-0.2 % for the fibre)
-    assert vy < 0.03, vy
+    # 0.1-0.2 % for the fibre). The bulge softens the pulse by about its v_y/V (0.9 % at
+    # 0.8 % for the matrix, above): at 2 % it would take the whole speed budget
+    assert vy < 0.02, vy
 
 
 # ------------------------------------------------------------------------------------------ (b)
@@ -368,9 +369,12 @@ def test_api_rigid_tool_indents_a_block(case):
     # measured 0.01 spacing at Ft = 440 N/m)
     assert h["max_penetration_m"].max() < 0.1 * s
     # energy balance: the engine's residual against the tool's external work (the issue's
-    # 5 %; measured 2e-6)
+    # 5 %; measured 2e-6, the trapezoid bookkeeping's O(dt²) and round-off). The second bound,
+    # 50 × the measured one, catches a term left out of the balance or booked twice (contact,
+    # friction, viscous, control work) down to 0.01 % of the tool work
     w = h["external_tool_J"][-1]
     assert w > 0 and abs(h["residual_J"][-1]) < 0.05 * w
+    assert abs(h["residual_J"][-1]) < 1e-4 * w
     assert int(sim.state.isc[L.I_STEP]) == sim.step
 
 
