@@ -265,8 +265,13 @@ class Checkpointer:
                      f"{self.version}: the result may differ from an uninterrupted run")
         n = int(meta["frames_written"])
         for i in range(n):
-            with np.load(self.dir / f"frame-{i:05d}.npz", allow_pickle=False) as z:
-                frame = {k: (z[k][()].item() if z[k].ndim == 0 else z[k].copy()) for k in z.files}
+            fp = self.dir / f"frame-{i:05d}.npz"
+            try:
+                with np.load(fp, allow_pickle=False) as z:
+                    frame = {k: (z[k][()].item() if z[k].ndim == 0 else z[k].copy()) for k in z.files}
+            except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile) as e:
+                raise CheckpointError(f"{fp}: cannot resume from it ({' '.join(str(e).split())}); "
+                                      f"delete {self.dir} or run without --resume") from None
             self._writer.add_frame(frame)
         self.frames_written = n
         self.stepping = True
@@ -327,25 +332,48 @@ class Checkpointer:
         shutil.rmtree(self.dir, ignore_errors=True)
 
     # -- signals ---------------------------------------------------------------------------
-    @contextlib.contextmanager
     def signals(self):
         """SIGINT/SIGTERM while stepping: note it; the next block end writes a checkpoint and
-        raises RunInterrupted (a block lasts at most 2 s). Before stepping: stop at once.
-        Only in the main thread (Python delivers signals there); old handlers restored."""
-        if threading.current_thread() is not threading.main_thread():
-            yield
-            return
+        raises RunInterrupted (a block lasts at most 2 s). Before stepping: stop at once
+        (`on_signals`)."""
+        return on_signals(self)
 
-        def handler(signum, frame):
-            if self.signum is None:
-                self.signum = signum
-                if not self.stepping:
-                    raise RunInterrupted(signum, None, None)
-            # a second signal while the checkpoint is being written is ignored
 
-        old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
-        try:
-            yield
-        finally:
-            for s, h in old.items():
-                signal.signal(s, h)
+class _Gate:
+    """What `on_signals` reads and writes: the first signal, and whether stepping started."""
+
+    def __init__(self):
+        self.signum: int | None = None
+        self.stepping = False
+
+
+@contextlib.contextmanager
+def on_signals(gate=None):
+    """SIGINT/SIGTERM in the main thread (Python delivers signals there): the first is noted
+    in gate.signum; while gate.stepping is false it stops the run at once with RunInterrupted
+    (no checkpoint). Such a signal may land inside a compiled function or the JIT compiler,
+    which then raises something else (SystemError, RuntimeError): once a signal has stopped
+    the run, whatever is raised is reported as the interruption. A second signal (while a
+    checkpoint is written) is ignored. Old handlers are restored. Without a gate (the work
+    before a Checkpointer exists: scene, mesh, stale output) every signal stops at once."""
+    gate = _Gate() if gate is None else gate
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum, frame):
+        if gate.signum is None:
+            gate.signum = signum
+            if not gate.stepping:
+                raise RunInterrupted(signum, None, None)
+
+    old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    except BaseException as e:
+        if gate.signum is not None and not gate.stepping and not isinstance(e, RunInterrupted):
+            raise RunInterrupted(gate.signum, None, None) from None
+        raise
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)

@@ -134,7 +134,7 @@ def run(
 
     Example: cfrpcut run configs/quickstart.yaml --out results --set method.spacing_um=1.5
     """
-    from cfrpcut.checkpoint import RunInterrupted
+    from cfrpcut.checkpoint import EXIT_SIGINT, RunInterrupted
     from cfrpcut.runner import SCENE_ONLY_STATUS, RunError, run_case, solver_for
 
     case = _load(config, set_)
@@ -161,6 +161,9 @@ def run(
             typer.echo(f"no result was written; resume with: {shlex.join(cmd + ['--resume'])}",
                        err=True)
         raise typer.Exit(e.exit_code) from None
+    except KeyboardInterrupt:  # outside the run's own handlers (between its phases)
+        typer.echo("error: interrupted before stepping started; no result was written", err=True)
+        raise typer.Exit(EXIT_SIGINT) from None
     typer.echo(f"wrote {path}")
     import h5py
 
@@ -299,7 +302,7 @@ def info(
     if not result.exists():
         fail(f"{result}: no such file")
     try:
-        res = hdf5.read_result(result)
+        res = hdf5.check_result(result)  # every frame read too: their checksums verified
     except hdf5.ResultFileError as e:
         fail(str(e))
         return

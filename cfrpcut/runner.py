@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from cfrpcut.config import Case, case_to_yaml
+from cfrpcut.locks import exclusive
 
 SCENE_ONLY_STATUS = "scene only: no solver is wired in yet for this method"
 
@@ -109,11 +110,44 @@ def estimate_checkpoint_bytes(case: Case, scene) -> int:
     return int(n * _CHECKPOINT_BYTES_PER_NODE + frames + history)
 
 
+# resident memory of a run: the RSS grows by 3.7 kB per SPH particle and 4.2 kB per FE node
+# (200 steps of the quickstart at 2 / 1 / 0.5 µm and of fem-2d-0deg at 1 / 0.5 µm, 2026-12-23);
+# `_size_scales` counts 1.0–1.7 × too few nodes (SPH at 0.5 µm: 21 000 particles against
+# 12 621), so 8 kB per counted node; on top of ~250 MB for Python, Numba and the libraries
+_MEMORY_BYTES_PER_NODE = 8000
+_MEMORY_BASE_BYTES = 250_000_000
+
+
+def _available_memory() -> int | None:
+    """MemAvailable of /proc/meminfo (Linux), None where unknown."""
+    try:
+        with open("/proc/meminfo", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    return None
+
+
+def check_memory(case: Case, scene) -> None:
+    """Refuse, before any work, a scene whose run would need more memory than is available."""
+    n, _ = _size_scales(case, scene)
+    need = _MEMORY_BASE_BYTES + n * _MEMORY_BYTES_PER_NODE
+    have = _available_memory()
+    if have is not None and need > have:
+        res = "method.spacing_um" if case.method.kind == "sph" else "method.seed_um"
+        raise RunError(f"{res} = {case.resolution_um:g} µm: about {n:.3g} nodes, needing about "
+                       f"{need / 1e9:.1f} GB of memory, with {have / 1e9:.1f} GB available; "
+                       f"use a coarser resolution or a smaller scene")
+
+
 def check_free_space(out_dir: Path, needed: int, what: str = "the result needs") -> None:
     free = shutil.disk_usage(out_dir).free
     if free < 2 * needed:  # the partial file and the final one never coexist, but leave room
-        raise RunError(f"{out_dir}: only {free / 1e6:.0f} MB free, {what} about "
-                       f"{needed / 1e6:.0f} MB (output.n_frames, output.history_interval_steps)")
+        raise RunError(f"{out_dir}: only {free / 1e6:.3g} MB free, {what} about "
+                       f"{needed / 1e6:.3g} MB and the run asks for twice that free "
+                       f"(output.n_frames, output.history_interval_steps)")
 
 
 def solver_for(case: Case) -> str:
@@ -231,22 +265,35 @@ def run_case(case: Case, out_dir: str | Path, *, resume: bool = False, progress=
     restarts from step 0 and removes it (cfrpcut.checkpoint, docs/checkpoints.md).
     progress(fraction, state) is called after every block (replaces the progress bar).
     SIGINT/SIGTERM while stepping write a checkpoint and raise
-    `cfrpcut.checkpoint.RunInterrupted` (a KeyboardInterrupt); nothing under the final name."""
+    `cfrpcut.checkpoint.RunInterrupted` (a KeyboardInterrupt); nothing under the final name.
+    One run at a time per result name and output directory (a lock, `.NAME.lock` while it
+    runs): a second is refused with RunError."""
+    d = check_output_dir(out_dir)
+    path = result_path(case, d)
+    if path.exists() and not path.is_file():
+        raise RunError(f"{path}: the result's name is taken by something that is not a file; "
+                       f"move it or use another --out")
+    lock = d / f".{case.name}.lock"
+    with exclusive(lock, f"{d}: another run is writing {path.name} here (lock {lock}); "
+                         f"wait for it to end or use another --out", RunError, remove=True):
+        return _run_locked(case, d, path, resume, progress)
+
+
+def _run_locked(case: Case, d: Path, path: Path, resume: bool, progress) -> Path:
     from cfrpcut import checkpoint as C
     from cfrpcut.results import hdf5, provenance
     from cfrpcut.scene.zones import build_scene
 
-    d = check_output_dir(out_dir)
     t0 = time.time()
-    try:
-        scene = build_scene(case)
-    except ValueError as e:  # a geometric impossibility the schema did not catch; names fields
-        raise RunError(f"scene: {e}") from None
-    path = result_path(case, d)
-    try:
-        resume_meta = C.clean_stale(case, d, path, hdf5.partial_path(path), resume, _say)
-    except C.CheckpointError as e:
-        raise RunError(str(e)) from None
+    with C.on_signals():  # scene, mesh, stale output: a signal stops the run at once
+        try:
+            scene = build_scene(case)
+        except ValueError as e:  # a geometric impossibility the schema did not catch; names fields
+            raise RunError(f"scene: {e}") from None
+        try:
+            resume_meta = C.clean_stale(case, d, path, hdf5.partial_path(path), resume, _say)
+        except C.CheckpointError as e:
+            raise RunError(str(e)) from None
     kind = solver_for(case)
     if kind == "fem":
         import importlib.util
@@ -254,6 +301,7 @@ def run_case(case: Case, out_dir: str | Path, *, resume: bool = False, progress=
             raise RunError("method.kind = fem: the FEM mesher needs gmsh, an optional "
                            "dependency: pip install 'cfrpcut[fem]'")
     if kind != "none":  # the result and its checkpoint (removed at the end)
+        check_memory(case, scene)
         check_free_space(d, estimate_result_bytes(case, scene) + estimate_checkpoint_bytes(case, scene),
                          "the result and its checkpoint need")
     else:

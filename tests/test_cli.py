@@ -247,6 +247,20 @@ def test_full_disk_is_refused_before_the_run(tmp_path, monkeypatch):
     assert list((tmp_path / "o").iterdir()) == []
 
 
+def test_too_little_memory_is_refused_before_the_run(tmp_path, monkeypatch):
+    """A resolution too fine for this machine's memory: one line naming the field, exit 2,
+    nothing written (before, numpy ran out of memory half-way through the build)."""
+    import cfrpcut.runner
+
+    monkeypatch.delenv("CFRPCUT_SOLVER", raising=False)   # the check is the solvers'
+    monkeypatch.setattr(cfrpcut.runner, "_available_memory", lambda: 200_000_000)
+    r = runner.invoke(app, ["run", str(QUICK), "--out", str(tmp_path / "o")])
+    assert r.exit_code == 2, r.output
+    last = r.output.splitlines()[-1]
+    assert last.startswith("error: method.spacing_um = 2 µm: about") and "GB available" in last
+    assert list((tmp_path / "o").iterdir()) == []
+
+
 def test_size_estimate_scales_with_frames():
     from cfrpcut.config import load_case
     from cfrpcut.runner import estimate_result_bytes

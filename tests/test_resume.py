@@ -283,3 +283,83 @@ def test_schedule_from_the_config_runtime_block(monkeypatch):
     monkeypatch.setenv(C.ENV_STEPS, "7")  # the environment wins
     ck = C.Checkpointer(SimpleNamespace(name=NAME, runtime=rt), "/nonexistent")
     assert ck.every_steps == 7
+
+
+def test_a_signal_before_stepping_is_reported_whatever_it_surfaces_as():
+    """A signal that lands inside a compiled function or the JIT compiler surfaces as another
+    exception (numba raises SystemError or RuntimeError): `on_signals` reports it as the
+    interruption, with no checkpoint; an error without a signal passes through as it is."""
+    from cfrpcut.checkpoint import RunInterrupted, on_signals
+
+    with pytest.raises(RunInterrupted) as e:
+        with on_signals():
+            try:
+                os.kill(os.getpid(), signal.SIGINT)
+                time.sleep(5)                       # the handler raises at once
+            except RunInterrupted:
+                raise SystemError("returned a result with an exception set") from None
+    assert e.value.checkpoint is None and e.value.exit_code == 130
+    assert "stopped before stepping started" in str(e.value)
+    with pytest.raises(SystemError):
+        with on_signals():
+            raise SystemError("a genuine error")
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
+
+
+def test_sigint_while_the_kernels_compile_exits_130_in_one_line(tmp_path):
+    """With an empty Numba cache the first ~90 s of a run build the scene and compile: SIGINT
+    there stops the run at once, in one line, exit 130, with nothing left in the output."""
+    out = tmp_path / "compiling"
+    p = subprocess.Popen(_cmd(out), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         cwd=ROOT, env=_env(NUMBA_CACHE_DIR=str(tmp_path / "empty-cache")))
+    assert p.stdout.readline().startswith("case ")  # the CLI has loaded the case
+    time.sleep(1.0)
+    p.send_signal(signal.SIGINT)
+    stdout, stderr = p.communicate(timeout=120)
+    assert p.returncode == 130, stderr
+    lines = stderr.strip().splitlines()
+    assert len(lines) == 1 and "interrupted by SIGINT: stopped before stepping started" in lines[0], stderr
+    assert list(out.iterdir()) == []
+
+
+def test_a_second_run_into_the_same_output_is_refused(tmp_path, monkeypatch):
+    """One run per result name and directory: while one holds `.NAME.lock`, another stops
+    before any work with a one-line RunError, leaving the first's files alone; the lock file
+    goes with the run that held it."""
+    from cfrpcut.config import load_case
+    from cfrpcut.locks import exclusive
+    from cfrpcut.runner import RunError, run_case
+
+    monkeypatch.setenv("CFRPCUT_SOLVER", "none")
+    case = load_case(CONFIG, [s for s in SETS if s != "--set"])
+    partial = tmp_path / f".{NAME}.h5.partial"
+    partial.write_bytes(b"the first run's partial result")
+    with exclusive(tmp_path / f".{NAME}.lock", "held by the test"):
+        with pytest.raises(RunError, match="another run is writing quickstart.h5 here"):
+            run_case(case, tmp_path)
+        assert partial.read_bytes() == b"the first run's partial result"
+    partial.unlink()
+    assert run_case(case, tmp_path).is_file()
+    assert sorted(p.name for p in tmp_path.iterdir()) == [f"{NAME}.h5"]
+
+
+def test_a_result_name_taken_by_a_directory_is_refused_up_front(tmp_path):
+    (tmp_path / f"{NAME}.h5" / "sub").mkdir(parents=True)
+    r = _run(tmp_path, CFRPCUT_SOLVER="none")
+    assert r.returncode == 2
+    assert r.stderr.strip().splitlines() == [
+        f"error: {tmp_path / (NAME + '.h5')}: the result's name is taken by something that is not "
+        f"a file; move it or use another --out"]
+
+
+def test_a_damaged_checkpoint_frame_is_a_one_line_error(killed, tmp_path):
+    out = tmp_path / "badframe"
+    shutil.copytree(killed, out)
+    frame = _ckdir(out) / "frame-00000.npz"
+    assert frame.is_file()
+    frame.write_bytes(frame.read_bytes()[:100])          # truncated
+    r = _run(out, "--resume")
+    assert r.returncode == 2, r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and "frame-00000.npz: cannot resume from it" in lines[0], r.stderr
+    assert not (out / f"{NAME}.h5").exists() and not (out / f".{NAME}.h5.partial").exists()
