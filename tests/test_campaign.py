@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -122,6 +123,44 @@ def test_alias_from_hostile_value_stays_inside(tmp_path, hostile):
         assert alias and "/" not in alias and "\\" not in alias and ".." not in alias
         d = safe_child(root, f"{alias}-0123456789ab")
         assert d.parent == root.resolve()
+
+
+@pytest.mark.parametrize("cases, first", [
+    ('[{label: a, cut.length_um: 4}, {label: a, cut.length_um: 5}]', "sweep.cases[0]"),
+    ('[{cut.length_um: 3.0000001}, {cut.length_um: 3.0000002}]', "sweep.cases[0]")])
+def test_two_cases_with_one_alias_are_refused(tmp_path, cases, first):
+    """Results, status and tables are keyed by the alias: two physics configs that would share
+    one (the same label, or values that print alike at %g) are a one-line error naming both."""
+    f = tmp_path / "dup.yaml"
+    f.write_text(f"version: 1\nname: dup\nbase: {QUICKSTART}\nsweep:\n  cases: {cases}\n",
+                 encoding="utf-8")
+    with pytest.raises(ConfigError, match=r"sweep.cases\[1\]: the case alias .* is also that of "
+                                          + re.escape(first)):
+        load_campaign(f)
+
+
+def test_the_report_expands_a_campaign_whose_base_is_relative(tmp_path):
+    """The campaign directory keeps the file as given and where it was read from
+    (`campaign.origin`), so the report can expand a relative `base:` (the shipped campaigns'
+    `../configs/...`) from there and evaluate the sensitivity."""
+    import shutil
+
+    from cfrpcut.report.build import campaign_changes
+
+    src = tmp_path / "project" / "campaigns"
+    (src.parent / "configs").mkdir(parents=True)
+    src.mkdir()
+    shutil.copy(QUICKSTART, src.parent / "configs" / "base.yaml")
+    f = src / "sens.yaml"
+    f.write_text("version: 1\nname: sens\nbase: ../configs/base.yaml\nsweep:\n"
+                 "  cases: [{label: base}, {label: rake20, tool.rake_deg: 20}]\n", encoding="utf-8")
+    out = tmp_path / "elsewhere" / "sens"
+    res = run_campaign(load_campaign(f), out, executor=LocalExecutor(1, 1), live=False,
+                       echo=lambda s: None)
+    assert res.ok
+    changes, note = campaign_changes(out)
+    assert note is None
+    assert sorted(changes.values()) == ["", "rake20"]
 
 
 def test_hostile_label_in_a_campaign_stays_inside(tmp_path):
@@ -367,6 +406,28 @@ def test_jobqueue_job_script(kind):
     assert "--resources case=1" in worker and "--nworkers 2" in worker
 
 
+def test_a_batch_system_that_is_not_there_is_one_line(monkeypatch):
+    """Without the submit command on PATH the jobqueue cluster would retry its submission
+    forever: refused at once, naming the field and the command."""
+    import shutil
+
+    from cfrpcut.campaign.executors import jobqueue_cluster
+    from cfrpcut.campaign.spec import JobqueueSpec
+
+    monkeypatch.setattr(shutil, "which", lambda cmd: None)
+    spec = JobqueueSpec(kind="slurm", cores=2, memory="4GB", walltime="00:10:00")
+    with pytest.raises(RuntimeError, match=r"jobqueue.kind = slurm: its submit command 'sbatch'"):
+        jobqueue_cluster(spec)
+
+
+@pytest.mark.parametrize("address", ["not a url", "tcp://"])
+def test_a_bad_scheduler_address_is_one_line(address):
+    from cfrpcut.campaign.executors import dask_executor
+
+    with pytest.raises(RuntimeError, match="cannot connect to the Dask scheduler"):
+        dask_executor(address, None, 1)
+
+
 def test_jobqueue_in_the_campaign_file(tmp_path):
     f = write_campaign(tmp_path, extra="""execution:
   dask:
@@ -380,6 +441,16 @@ def test_jobqueue_in_the_campaign_file(tmp_path):
   dask:
     jobqueue: {kind: pbs, cores: 2, memory: 4GB, processes: 4}
 """))
+
+
+@pytest.mark.parametrize("bad", ['{"state": "done", "result": 5}',
+                                 '{"state": "failed", "error": {"x": 1}}',
+                                 '{"state": "done", "alias": ["a"], "result": "a.h5"}'])
+def test_a_status_with_fields_of_the_wrong_type_reads_as_pending(tmp_path, bad):
+    """A status.json that write_status could not have written (a text field that is not
+    text) is as unreadable: the case is pending, to be run again, never a traceback."""
+    (tmp_path / "status.json").write_text(bad, encoding="utf-8")
+    assert read_status(tmp_path) == {"state": "pending"}
 
 
 def test_status_files_are_json_with_times(tmp_path):

@@ -246,6 +246,23 @@ def test_exponent_floats_without_a_dot_are_numbers():
     assert c.method.far_field_damping_per_s == 3e8
 
 
+def test_base_60_numbers_are_refused_and_quoted_text_is_kept():
+    # YAML 1.1 (PyYAML) reads 1:30 as 90 and 1:30.5 as 90.5: a θ or a time typed that way
+    # would be silently another number
+    for bad in ("workpiece.fibre_orientation_deg=1:30", "tool.rake_deg=1:30.5"):
+        with pytest.raises(ConfigError, match="base-60"):
+            parse_set_options([bad])
+    assert parse_set_options(["name='1:30'"]) == [("name", "1:30")]
+
+
+def test_negative_zero_is_the_same_case():
+    from cfrpcut.campaign.naming import physics_hash
+
+    a = validate_case(apply_overrides({"version": 1}, {"workpiece.fibre_orientation_deg": -0.0}))
+    b = validate_case(apply_overrides({"version": 1}, {"workpiece.fibre_orientation_deg": 0}))
+    assert physics_hash(a) == physics_hash(b)
+
+
 def test_method_switch_replaces_the_block():
     raw = {"version": 1, "method": {"kind": "sph", "spacing_um": 0.5, "cfl": 0.2}}
     c = validate_case(apply_overrides(raw, {"method.kind": "fem"}))

@@ -308,6 +308,36 @@ def test_measured_error_and_speed_vs_error(campaign):
     assert math.isnan(s[s["alias"] == "theta-0_sph"].iloc[0]["Fc_error_ref_rel"])  # the reference itself
 
 
+def test_a_rerun_replaces_the_report_whole(campaign, tmp_path, monkeypatch):
+    """Written into a temporary folder and moved in, report.md last: a rerun without
+    --measured leaves no measured_error.csv of the earlier run; a report that fails half-way
+    leaves the previous one as it was and no temporary folder; an --out that is a file is
+    refused before anything is written."""
+    from cfrpcut.report import build
+
+    root, _ = campaign
+    out = tmp_path / "rep"
+    build_report(root, measured=MEASURED, out=out, plots=False)
+    assert (out / "measured_error.csv").is_file()
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+
+    def boom(*a, **k):
+        raise OSError(28, "No space left on device")
+    monkeypatch.setattr(build, "render_markdown", boom)
+    with pytest.raises(OSError):
+        build_report(root, out=out, plots=False)
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["rep"]    # no temporary folder left
+    monkeypatch.undo()
+    build_report(root, out=out, plots=False)
+    assert not (out / "measured_error.csv").exists() and (out / "report.md").is_file()
+    f = tmp_path / "afile"
+    f.write_text("x")
+    with pytest.raises(NotADirectoryError, match="exists and is not a directory"):
+        build_report(root, out=f, plots=False)
+    assert f.read_text() == "x"
+
+
 def test_read_measured_errors(tmp_path):
     p = tmp_path / "m.csv"
     p.write_text("theta_deg,Fc,Ft,unit\n0,1,2,N\n")
@@ -316,6 +346,11 @@ def test_read_measured_errors(tmp_path):
     p.write_text("theta_deg,Fc,Ft,unit\n0,1,2,kN\n")
     with pytest.raises(tables.MeasuredError, match="unit"):
         tables.read_measured(p)
+    # a row with more fields than the header: an error, not its values shifted by one column
+    for extra in ("0,1,2,N/mm,extra\n45,1,2,N/mm\n", "0,1,2,N/mm\n45,1,2,N/mm,x,y\n"):
+        p.write_text("theta_deg,Fc,Ft,unit\n" + extra)
+        with pytest.raises(tables.MeasuredError, match="more fields than the header|Expected 4 fields"):
+            tables.read_measured(p)
     p.write_text("theta,Fc,Ft,unit\n0,100,50,N/m\n0,300,150,N/m\n")
     m = tables.read_measured(p)
     assert m.iloc[0]["Fc_N_per_mm"] == pytest.approx(0.2) and m.iloc[0]["n_measurements"] == 2
@@ -380,6 +415,11 @@ def test_corrupted_frame_listed_and_skipped(tmp_path):
     assert "runaway velocity" in out.not_done[0]["reason"]
     assert [b["alias"] for b in out.broken] == ["bad"]
     assert "/frames/00001/damage" in out.broken[0]["reason"]
+    # `cfrpcut info` reads every frame too: one line naming the dataset, exit 2
+    from cfrpcut.cli import app
+    r = CliRunner().invoke(app, ["info", str(p)])
+    assert r.exit_code == 2 and len(r.output.splitlines()) == 1, r.output
+    assert "/frames/00001/damage" in r.output
 
 
 def test_sensitivity_from_a_real_campaign_file(tmp_path):

@@ -21,6 +21,7 @@ from __future__ import annotations
 import contextlib
 import importlib
 import os
+import shutil
 import socket
 import sys
 import time
@@ -354,6 +355,12 @@ def jobqueue_cluster(spec, *, scale: bool = True):
         kw["local_directory"] = spec.local_directory
     cluster = cls(**kw)
     if scale:
+        submit = "sbatch" if spec.kind == "slurm" else "qsub"
+        if shutil.which(submit) is None:  # else the cluster retries the submission forever
+            cluster.close()
+            raise RuntimeError(f"execution.dask.jobqueue.kind = {spec.kind}: its submit command "
+                               f"{submit!r} is not on this machine's PATH; run the campaign on a "
+                               f"login node of the cluster, or without execution.dask")
         cluster.scale(jobs=spec.jobs)
     return cluster, threads
 
@@ -380,7 +387,7 @@ def dask_executor(scheduler: str | None, dask_spec, threads: int | None) -> Dask
     if address:
         try:
             client = Client(address, timeout="20s")
-        except (OSError, TimeoutError) as e:
+        except (OSError, TimeoutError, ValueError, TypeError) as e:  # ValueError: a bad address
             raise RuntimeError(f"cannot connect to the Dask scheduler {address} ({_one_line(e)})") from None
         return DaskExecutor(client, threads or 1)
     cluster, t = jobqueue_cluster(dask_spec.jobqueue)

@@ -97,6 +97,7 @@ def expand(spec: CampaignSpec, base: dict[str, Any]) -> list[ExpandedCase]:
     explicit = spec.sweep.cases or [{}]
     out: list[ExpandedCase] = []
     seen: dict[str, ExpandedCase] = {}
+    named: dict[str, ExpandedCase] = {}
     for gi, gp in enumerate(grid_points):
         for ci, entry in enumerate(explicit):
             entry = dict(entry)
@@ -127,20 +128,27 @@ def expand(spec: CampaignSpec, base: dict[str, Any]) -> list[ExpandedCase]:
                 raise ConfigError(
                     f"{where}: duplicate case: the same physics config as {first.where} "
                     f"(hash {digest[:12]}); remove one")
+            if alias in named:  # results, tables and status are keyed by the alias
+                raise ConfigError(
+                    f"{where}: the case alias {alias!r} is also that of {named[alias].where} "
+                    f"(values that print alike, or the same label); give one a distinct "
+                    f"'{LABEL_KEY}'")
             ec = ExpandedCase(index=len(out), alias=alias, digest=digest,
                               dir_name=case_dir_name(alias, digest), overrides=values,
                               where=where, case=case, label=label)
-            seen[digest] = ec
+            seen[digest] = named[alias] = ec
             out.append(ec)
     return out
 
 
-def load_campaign(path: str | Path) -> Campaign:
-    """Read, validate and expand a campaign file; ConfigError('one line') on any error."""
+def load_campaign(path: str | Path, origin: str | Path | None = None) -> Campaign:
+    """Read, validate and expand a campaign file; ConfigError('one line') on any error.
+    A relative `base:` is read from the directory of `origin` (the file the campaign was
+    first read from, for the copy in a campaign directory), else of `path`."""
     p = Path(path)
     text = read_text(p, "campaign file")
     spec = parse_campaign_text(text, source=str(p))
-    base = _load_base(spec, p)
+    base = _load_base(spec, Path(origin) if origin is not None else p)
     try:
         cases = expand(spec, base)
     except ConfigError as e:

@@ -31,9 +31,18 @@ def physics_hash(case: Case) -> str:
     """sha256 (hex) of the canonical JSON of the validated physics config, name left out."""
     d = case.physics_dict()
     d.pop("name", None)
-    text = json.dumps(d, sort_keys=True, separators=(",", ":"), ensure_ascii=True,
-                      allow_nan=False)
+    text = json.dumps(_no_negative_zero(d), sort_keys=True, separators=(",", ":"),
+                      ensure_ascii=True, allow_nan=False)
     return hashlib.sha256(text.encode("ascii")).hexdigest()
+
+
+def _no_negative_zero(v: Any) -> Any:
+    """−0.0 → 0.0 throughout (the same physics; JSON would print them apart)."""
+    if isinstance(v, dict):
+        return {k: _no_negative_zero(x) for k, x in v.items()}
+    if isinstance(v, list):
+        return [_no_negative_zero(x) for x in v]
+    return 0.0 if isinstance(v, float) and v == 0.0 else v
 
 
 def sanitise(text: str, max_len: int = _ALIAS_MAX) -> str:

@@ -28,7 +28,7 @@ from cfrpcut.campaign.expand import Campaign, resolved_yaml
 from cfrpcut.campaign.executors import (DEFAULT_RUNNER, LocalExecutor, dask_executor,
                                         plan_threads)
 from cfrpcut.campaign.progress import Progress
-from cfrpcut.campaign.store import (CONFIG, atomic_write_text, campaign_lock, case_dir,
+from cfrpcut.campaign.store import (CONFIG, ORIGIN, atomic_write_text, campaign_lock, case_dir,
                                     is_complete, read_status, write_status)
 
 __all__ = ["Outcome", "run_campaign", "case_states", "results_table", "INDEX", "VOLATILE_COLUMNS"]
@@ -79,6 +79,8 @@ def run_campaign(camp: Campaign, out_dir: str | Path, *, jobs: int | None = None
     root.mkdir(parents=True, exist_ok=True)
     with campaign_lock(root):
         atomic_write_text(root / "campaign.yaml", camp.text)
+        if camp.source is not None:  # where a relative base: is read from
+            atomic_write_text(root / ORIGIN, f"{Path(camp.source).resolve()}\n")
         todo, dirs = [], {}
         for c in camp.cases:
             d = case_dir(root, c.dir_name)

@@ -3,6 +3,7 @@
 ```
 OUT/
   campaign.yaml            the campaign file as given
+  campaign.origin          the absolute path it was read from (a relative base: is read there)
   cases.csv                one row per case: alias, hash, swept values, state, times, summary
   .lock                    held (flock) while a campaign process drives this directory
   <alias>-<hash12>/
@@ -36,6 +37,7 @@ __all__ = ["STATES", "atomic_write_text", "read_status", "write_status", "case_d
 STATES = ("pending", "running", "done", "failed")
 STATUS = "status.json"
 CONFIG = "config.yaml"
+ORIGIN = "campaign.origin"
 LOG = "log.txt"
 
 
@@ -77,7 +79,13 @@ def read_status(d: str | Path) -> dict[str, Any]:
         return {"state": "pending"}
     if not isinstance(s, dict) or s.get("state") not in STATES:
         return {"state": "pending"}
+    if any(s.get(k) is not None and not isinstance(s[k], str) for k in _TEXT_FIELDS):
+        return {"state": "pending"}  # not what write_status wrote: as unreadable
     return s
+
+
+# status fields that are text (or absent) in every status write_status writes
+_TEXT_FIELDS = ("state", "hash", "alias", "result", "error", "host")
 
 
 def write_status(d: str | Path, **fields: Any) -> dict[str, Any]:
@@ -113,20 +121,9 @@ def is_complete(d: str | Path, digest: str) -> bool:
 def campaign_lock(root: str | Path) -> Iterator[None]:
     """Exclusive lock on the campaign directory for the driving process (released on exit,
     also when the process is killed: the kernel drops flock locks with the descriptor)."""
-    import fcntl
+    from cfrpcut.locks import exclusive
 
     p = Path(root) / ".lock"
-    fh = open(p, "a+")
-    try:
-        try:
-            fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            raise CampaignLocked(f"{root}: another campaign process is running in this "
-                                 f"directory (lock {p})") from None
-        fh.seek(0)
-        fh.truncate()
-        fh.write(f"{os.getpid()}\n")
-        fh.flush()
+    with exclusive(p, f"{root}: another campaign process is running in this directory "
+                      f"(lock {p})", CampaignLocked):
         yield
-    finally:
-        fh.close()

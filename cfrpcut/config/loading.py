@@ -61,6 +61,20 @@ def _construct_mapping(loader: StrictYamlLoader, node: yaml.MappingNode, deep: b
 
 
 StrictYamlLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
+
+
+def _decimal_only(construct):
+    """YAML 1.1 reads 1:30 as a base-60 number (90): refused, as YAML 1.2 and a reader do not."""
+    def checked(loader, node):
+        if ":" in str(node.value):
+            raise ConfigError(f"line {node.start_mark.line + 1}: {node.value!r} reads as a base-60 "
+                              f"number in YAML 1.1; write the number in decimal, or quote it")
+        return construct(loader, node)
+    return checked
+
+
+StrictYamlLoader.add_constructor("tag:yaml.org,2002:int", _decimal_only(yaml.SafeLoader.construct_yaml_int))
+StrictYamlLoader.add_constructor("tag:yaml.org,2002:float", _decimal_only(yaml.SafeLoader.construct_yaml_float))
 StrictYamlLoader.add_implicit_resolver(
     "tag:yaml.org,2002:float",
     re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$"),

@@ -18,6 +18,8 @@ computed is left missing (NaN / empty), with a note saying why.
 
 from __future__ import annotations
 
+import shutil
+import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -80,7 +82,9 @@ def campaign_changes(campaign_dir: Path) -> tuple[dict[str, str], str | None]:
         return {}, None
     try:
         from cfrpcut.campaign.expand import load_campaign
-        camp = load_campaign(f)
+        from cfrpcut.campaign.store import ORIGIN
+        origin = campaign_dir / ORIGIN
+        camp = load_campaign(f, origin.read_text(encoding="utf-8").strip() if origin.is_file() else None)
     except (ConfigError, OSError) as e:
         return {}, f"campaign.yaml not expanded (sensitivity not evaluated): {' '.join(str(e).split())}"
     if not camp.spec.sweep.cases:
@@ -432,6 +436,8 @@ def build_report(campaign_dir, measured=None, out=None, plots: bool = True, echo
         raise NotADirectoryError(f"{root}: not a directory")
     meas = tables.read_measured(measured) if measured is not None else None
     out_dir = Path(out) if out is not None else root / "report"
+    if out_dir.exists() and not out_dir.is_dir():
+        raise NotADirectoryError(f"{out_dir}: the report's output path exists and is not a directory")
     todo, not_done = find_cases(root)
     changes, camp_note = campaign_changes(root)
     rows, extras, broken = [], [], []
@@ -462,42 +468,71 @@ def build_report(campaign_dir, measured=None, out=None, plots: bool = True, echo
     claims = rc.evaluate_claims(forces, meas)
     speed = tables.speed_vs_error_table(forces, meas)
     out_dir.mkdir(parents=True, exist_ok=True)
-    files = [tables.write_csv(forces, out_dir / "forces.csv"), tables.write_forces_h5(forces, out_dir / "forces.h5"),
-             tables.write_csv(comparison, out_dir / "comparison.csv"),
-             tables.write_csv(claims, out_dir / "paper_claims.csv"),
-             tables.write_csv(speed, out_dir / "speed_vs_error.csv")]
-    merr = None
-    if meas is not None:
-        merr = tables.measured_error_table(forces, meas)
-        files.append(tables.write_csv(merr, out_dir / "measured_error.csv"))
-    sens = tables.sensitivity_table(forces)
-    if len(sens):
-        files.append(tables.write_csv(sens, out_dir / "sensitivity.csv"))
-    skipped = pd.DataFrame(not_done + broken, columns=["alias", "dir", "state", "file", "reason"])
-    files.append(tables.write_csv(skipped, out_dir / "cases_not_analysed.csv"))
-    figs: dict[str, Any] = {}
-    if plots:
-        try:
-            import matplotlib  # noqa: F401 - the optional 'plot' extra
-        except ImportError:
-            camp_note = "; ".join(filter(None, [camp_note, "plots skipped: matplotlib is not installed "
-                                                "(pip install 'cfrpcut[plot]')"]))
-            if echo:
-                echo("note: plots skipped (matplotlib is not installed: pip install 'cfrpcut[plot]')")
-        else:
-            from cfrpcut.report import plots as rp
-            figs = rp.all_plots(out_dir, forces, extras, speed, meas)
-            files += [p for v in figs.values() for p in (v if isinstance(v, list) else [v]) if p is not None]
-    md = render_markdown(root, forces, comparison, claims, speed, merr, not_done, broken, figs, out_dir,
-                         sens, camp_note)
-    (out_dir / "report.md").write_text(md, encoding="utf-8")
-    files.append(out_dir / "report.md")
+    # every file is written into a temporary folder beside out_dir, then moved in, report.md
+    # last: an interrupted or failed report leaves the previous one (or nothing), never a mix
+    work = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", suffix=".tmp", dir=out_dir.parent))
+    try:
+        files = [tables.write_csv(forces, work / "forces.csv"), tables.write_forces_h5(forces, work / "forces.h5"),
+                 tables.write_csv(comparison, work / "comparison.csv"),
+                 tables.write_csv(claims, work / "paper_claims.csv"),
+                 tables.write_csv(speed, work / "speed_vs_error.csv")]
+        merr = None
+        if meas is not None:
+            merr = tables.measured_error_table(forces, meas)
+            files.append(tables.write_csv(merr, work / "measured_error.csv"))
+        sens = tables.sensitivity_table(forces)
+        if len(sens):
+            files.append(tables.write_csv(sens, work / "sensitivity.csv"))
+        skipped = pd.DataFrame(not_done + broken, columns=["alias", "dir", "state", "file", "reason"])
+        files.append(tables.write_csv(skipped, work / "cases_not_analysed.csv"))
+        figs: dict[str, Any] = {}
+        if plots:
+            try:
+                import matplotlib  # noqa: F401 - the optional 'plot' extra
+            except ImportError:
+                camp_note = "; ".join(filter(None, [camp_note, "plots skipped: matplotlib is not installed "
+                                                    "(pip install 'cfrpcut[plot]')"]))
+                if echo:
+                    echo("note: plots skipped (matplotlib is not installed: pip install 'cfrpcut[plot]')")
+            else:
+                from cfrpcut.report import plots as rp
+                figs = rp.all_plots(work, forces, extras, speed, meas)
+                files += [p for v in figs.values() for p in (v if isinstance(v, list) else [v]) if p is not None]
+        md = render_markdown(root, forces, comparison, claims, speed, merr, not_done, broken, figs, work,
+                             sens, camp_note)
+        (work / "report.md").write_text(md, encoding="utf-8")
+        files.append(work / "report.md")
+        files = _move_into(work, out_dir, files)
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
     n_h = int((claims["status"] == rc.HOLDS).sum()) if len(claims) else 0
     n_f = int((claims["status"] == rc.FAILS).sum()) if len(claims) else 0
     n_n = int((claims["status"] == rc.NOT_EVALUATED).sum()) if len(claims) else 0
     msg = (f"report of {len(rows)} case(s) in {out_dir}: {len(broken)} broken result file(s) skipped, "
            f"{len(not_done)} case(s) not done; claims: {n_h} hold, {n_f} fail, {n_n} not evaluated")
     return ReportOutcome(out_dir, files, forces, claims, broken, not_done, msg)
+
+
+def _move_into(work: Path, out_dir: Path, files: list[Path]) -> list[Path]:
+    """Move the report's files from `work` into `out_dir` (os.replace each: every file whole),
+    report.md last and the old one removed first; the report's own outputs of an earlier run
+    that this one did not write (measured_error.csv without --measured, plots of cases gone)
+    are removed. Returns the files' final paths."""
+    import os
+
+    new = {p.relative_to(work) for p in files}
+    (out_dir / "report.md").unlink(missing_ok=True)
+    for stale in [*_OPTIONAL_TABLES, *[p.relative_to(out_dir) for p in (out_dir / "plots").glob("*.png")]]:
+        if Path(stale) not in new:
+            (out_dir / stale).unlink(missing_ok=True)
+    for rel in sorted(new, key=lambda r: r == Path("report.md")):
+        (out_dir / rel).parent.mkdir(parents=True, exist_ok=True)
+        os.replace(work / rel, out_dir / rel)
+    return [out_dir / p.relative_to(work) for p in files]
+
+
+# tables written only in some runs of the report
+_OPTIONAL_TABLES = ("measured_error.csv", "sensitivity.csv")
 
 
 def render_markdown(root, forces, comparison, claims, speed, merr, not_done, broken, figs, out_dir,

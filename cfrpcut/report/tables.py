@@ -8,6 +8,7 @@ the aliases of the cases it was computed from so a reader can trace each number.
 from __future__ import annotations
 
 import math
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -156,7 +157,14 @@ def read_measured(path) -> pd.DataFrame:
     """
     path = Path(path)
     try:
-        raw = pd.read_csv(path, comment="#", skipinitialspace=True)
+        # index_col=False: a row with more fields than the header is an error, never a shift
+        # of its values into the index (pandas warns, and the warning is made an error)
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", pd.errors.ParserWarning)
+            raw = pd.read_csv(path, comment="#", skipinitialspace=True, index_col=False)
+    except pd.errors.ParserWarning:
+        raise MeasuredError(f"{path}: a row has more fields than the header "
+                            f"(theta_deg, Fc, Ft, unit, width_mm)") from None
     except FileNotFoundError:
         raise MeasuredError(f"{path}: no such file") from None
     except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError, OSError) as e:
