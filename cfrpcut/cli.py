@@ -160,9 +160,11 @@ def run(
                 cmd += ["--set", item]
             typer.echo(f"no result was written; resume with: {shlex.join(cmd + ['--resume'])}",
                        err=True)
+        _note_earlier_result(case, out_dir)
         raise typer.Exit(e.exit_code) from None
     except KeyboardInterrupt:  # outside the run's own handlers (between its phases)
         typer.echo("error: interrupted before stepping started; no result was written", err=True)
+        _note_earlier_result(case, out_dir)
         raise typer.Exit(EXIT_SIGINT) from None
     typer.echo(f"wrote {path}")
     import h5py
@@ -171,6 +173,15 @@ def run(
         summary = dict(f["summary"].attrs) if "summary" in f else {}
     for line in result_lines(summary):
         typer.echo(line)
+
+
+def _note_earlier_result(case: Case, out_dir: Path) -> None:
+    """After an interruption: a result under the final name is an earlier run's, say so."""
+    from cfrpcut.runner import result_path
+
+    p = result_path(case, out_dir)
+    if p.is_file():
+        typer.echo(f"note: {p} is the result of an earlier run, not of this one", err=True)
 
 
 def _yes(flag) -> str:

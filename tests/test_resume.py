@@ -308,8 +308,12 @@ def test_a_signal_before_stepping_is_reported_whatever_it_surfaces_as():
 
 def test_sigint_while_the_kernels_compile_exits_130_in_one_line(tmp_path):
     """With an empty Numba cache the first ~90 s of a run build the scene and compile: SIGINT
-    there stops the run at once, in one line, exit 130, with nothing left in the output."""
+    there stops the run at once, in one line, exit 130, with nothing left in the output but
+    an earlier run's result, untouched, which a second line names as not this run's."""
     out = tmp_path / "compiling"
+    out.mkdir()
+    earlier = out / f"{NAME}.h5"
+    earlier.write_bytes(b"an earlier run's result")
     p = subprocess.Popen(_cmd(out), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                          cwd=ROOT, env=_env(NUMBA_CACHE_DIR=str(tmp_path / "empty-cache")))
     assert p.stdout.readline().startswith("case ")  # the CLI has loaded the case
@@ -318,8 +322,9 @@ def test_sigint_while_the_kernels_compile_exits_130_in_one_line(tmp_path):
     stdout, stderr = p.communicate(timeout=120)
     assert p.returncode == 130, stderr
     lines = stderr.strip().splitlines()
-    assert len(lines) == 1 and "interrupted by SIGINT: stopped before stepping started" in lines[0], stderr
-    assert list(out.iterdir()) == []
+    assert len(lines) == 2 and "interrupted by SIGINT: stopped before stepping started" in lines[0], stderr
+    assert lines[1] == f"note: {earlier} is the result of an earlier run, not of this one"
+    assert list(out.iterdir()) == [earlier] and earlier.read_bytes() == b"an earlier run's result"
 
 
 def test_a_second_run_into_the_same_output_is_refused(tmp_path, monkeypatch):
