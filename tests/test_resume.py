@@ -291,6 +291,7 @@ def test_a_signal_before_stepping_is_reported_whatever_it_surfaces_as():
     interruption, with no checkpoint; an error without a signal passes through as it is."""
     from cfrpcut.checkpoint import RunInterrupted, on_signals
 
+    before = signal.getsignal(signal.SIGINT)  # whatever the session has (a library may set one)
     with pytest.raises(RunInterrupted) as e:
         with on_signals():
             try:
@@ -303,7 +304,7 @@ def test_a_signal_before_stepping_is_reported_whatever_it_surfaces_as():
     with pytest.raises(SystemError):
         with on_signals():
             raise SystemError("a genuine error")
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
+    assert signal.getsignal(signal.SIGINT) is before  # restored
 
 
 def test_sigint_while_the_kernels_compile_exits_130_in_one_line(tmp_path):
