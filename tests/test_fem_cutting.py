@@ -182,11 +182,10 @@ def test_release_ramps_the_stress_to_zero_over_its_steps_then_deletes():
     st = model.state
     d = st.method
     run(st, S.run_block, n_steps=1, block_steps=1)
-    flag = lambda: _criterion_flag(d)  # noqa: E731
-    while not flag().any() and st.step < 6000:
+    while not _criterion_flag(d).any() and st.step < 6000:
         assert np.all(d["release"] == 1.0) and d["ist"][S.I_DELETED] == 0
         run(st, S.run_block, n_steps=1, block_steps=1)
-    first = np.nonzero(flag())[0]
+    first = np.nonzero(_criterion_flag(d))[0]
     assert first.size > 0, "no element reached its criterion in the short cut"
     e = first[0]
     props = (d["props_fibre"], d["props_matrix"], d["props_ehm"])
