@@ -35,6 +35,7 @@ import shutil
 import signal
 import threading
 import time
+import types
 import zipfile
 from pathlib import Path
 
@@ -258,8 +259,7 @@ class Checkpointer:
                 raise ValueError("its method arrays do not match this build of the scene")
             state.assign(saved)
         except (OSError, KeyError, ValueError, zipfile.BadZipFile) as e:
-            raise CheckpointError(f"{path}: cannot resume from it ({' '.join(str(e).split())}); "
-                                  f"delete it or run without --resume") from None
+            raise _unusable(path, e, "it") from None
         if meta.get("version") != self.version:
             self.say(f"note: the checkpoint was written by cfrpcut {meta.get('version')}, this is "
                      f"{self.version}: the result may differ from an uninterrupted run")
@@ -270,8 +270,7 @@ class Checkpointer:
                 with np.load(fp, allow_pickle=False) as z:
                     frame = {k: (z[k][()].item() if z[k].ndim == 0 else z[k].copy()) for k in z.files}
             except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile) as e:
-                raise CheckpointError(f"{fp}: cannot resume from it ({' '.join(str(e).split())}); "
-                                      f"delete {self.dir} or run without --resume") from None
+                raise _unusable(fp, e, str(self.dir)) from None
             self._writer.add_frame(frame)
         self.frames_written = n
         self.stepping = True
@@ -339,24 +338,21 @@ class Checkpointer:
         return on_signals(self)
 
 
-class _Gate:
-    """What `on_signals` reads and writes: the first signal, and whether stepping started."""
-
-    def __init__(self):
-        self.signum: int | None = None
-        self.stepping = False
+def _unusable(path: Path, e: Exception, delete: str) -> CheckpointError:
+    return CheckpointError(f"{path}: cannot resume from it ({' '.join(str(e).split())}); "
+                           f"delete {delete} or run without --resume")
 
 
 @contextlib.contextmanager
 def on_signals(gate=None):
     """SIGINT/SIGTERM in the main thread (Python delivers signals there): the first is noted
-    in gate.signum; while gate.stepping is false it stops the run at once with RunInterrupted
+    in gate.signum (gate: anything with `signum` and `stepping`, a Checkpointer); while gate.stepping is false it stops the run at once with RunInterrupted
     (no checkpoint). Such a signal may land inside a compiled function or the JIT compiler,
     which then raises something else (SystemError, RuntimeError): once a signal has stopped
     the run, whatever is raised is reported as the interruption. A second signal (while a
     checkpoint is written) is ignored. Old handlers are restored. Without a gate (the work
     before a Checkpointer exists: scene, mesh, stale output) every signal stops at once."""
-    gate = _Gate() if gate is None else gate
+    gate = types.SimpleNamespace(signum=None, stepping=False) if gate is None else gate
     if threading.current_thread() is not threading.main_thread():
         yield
         return

@@ -12,12 +12,8 @@ from pathlib import Path
 from typing import Iterator
 
 
-class Locked(Exception):
-    """Another process holds the lock; one line."""
-
-
 @contextlib.contextmanager
-def exclusive(path: str | Path, message: str, error: type[Exception] = Locked, *,
+def exclusive(path: str | Path, message: str, error: type[Exception], *,
               remove: bool = False) -> Iterator[None]:
     """Hold an exclusive lock on `path` (created if needed) for the block; raise
     error(message) at once if another process holds it. remove: delete the file at the end,

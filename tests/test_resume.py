@@ -340,7 +340,7 @@ def test_a_second_run_into_the_same_output_is_refused(tmp_path, monkeypatch):
     case = load_case(CONFIG, [s for s in SETS if s != "--set"])
     partial = tmp_path / f".{NAME}.h5.partial"
     partial.write_bytes(b"the first run's partial result")
-    with exclusive(tmp_path / f".{NAME}.lock", "held by the test"):
+    with exclusive(tmp_path / f".{NAME}.lock", "held by the test", RuntimeError):
         with pytest.raises(RunError, match="another run is writing quickstart.h5 here"):
             run_case(case, tmp_path)
         assert partial.read_bytes() == b"the first run's partial result"

@@ -84,8 +84,9 @@ def read_status(d: str | Path) -> dict[str, Any]:
     return s
 
 
-# status fields that are text (or absent) in every status write_status writes
-_TEXT_FIELDS = ("state", "hash", "alias", "result", "error", "host")
+# status fields (besides state, checked above) that are text or absent in every status
+# write_status writes
+_TEXT_FIELDS = ("hash", "alias", "result", "error", "host")
 
 
 def write_status(d: str | Path, **fields: Any) -> dict[str, Any]:

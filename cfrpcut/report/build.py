@@ -18,6 +18,7 @@ computed is left missing (NaN / empty), with a note saying why.
 
 from __future__ import annotations
 
+import os
 import shutil
 import tempfile
 from dataclasses import dataclass, field
@@ -518,8 +519,6 @@ def _move_into(work: Path, out_dir: Path, files: list[Path]) -> list[Path]:
     report.md last and the old one removed first; the report's own outputs of an earlier run
     that this one did not write (measured_error.csv without --measured, plots of cases gone)
     are removed. Returns the files' final paths."""
-    import os
-
     new = {p.relative_to(work) for p in files}
     (out_dir / "report.md").unlink(missing_ok=True)
     for stale in [*_OPTIONAL_TABLES, *[p.relative_to(out_dir) for p in (out_dir / "plots").glob("*.png")]]:
