@@ -369,5 +369,25 @@ app.command("campaign")(campaign)
 app.command("report")(report)
 
 
+def console_main(argv: list[str] | None = None) -> None:
+    """The `cfrpcut` executable: `app`, with Click's usage errors (a missing argument, an
+    unknown option or command, a value of the wrong type) as one line `error: ...` and exit 2,
+    like every other user error, instead of Click's framed box. Bare `cfrpcut` prints the help."""
+    import sys
+
+    args = sys.argv[1:] if argv is None else list(argv)
+    try:
+        code = app(args=args or ["--help"], prog_name="cfrpcut", standalone_mode=False)
+    except typer.TyperException as e:  # Click's errors (Typer vendors Click)
+        ctx = getattr(e, "ctx", None)
+        hint = f" (see '{ctx.command_path} -h')" if ctx is not None else ""
+        typer.echo(f"error: {' '.join(e.format_message().split())}{hint}", err=True)
+        raise SystemExit(e.exit_code) from None
+    except typer.Abort:
+        raise SystemExit(1) from None
+    # standalone_mode=False returns a typer.Exit's code, or the command's value (None)
+    raise SystemExit(code if isinstance(code, int) else 0)
+
+
 if __name__ == "__main__":  # pragma: no cover
-    app()
+    console_main()

@@ -514,14 +514,17 @@ sweep:
     assert read_status(d)["progress"] == 0.5 and read_status(d)["step"] == 10
 
 
-@pytest.mark.parametrize("driver_ignores_sigint", [False, True])
-def test_ctrl_c_stops_the_campaign_and_the_rerun_completes_it(tmp_path, driver_ignores_sigint):
+@pytest.mark.parametrize("sig, driver_ignores_sigint, exit_code", [
+    (signal.SIGINT, False, 130), (signal.SIGINT, True, 130), (signal.SIGTERM, False, 143)])
+def test_ctrl_c_stops_the_campaign_and_the_rerun_completes_it(tmp_path, sig,
+                                                             driver_ignores_sigint, exit_code):
     """SIGINT to the campaign's process group (what Ctrl-C sends) while both workers run a
     case and a third waits: exit 130, a resume hint, the two running cases recorded as
     interrupted, the waiting one never started (a worker's pool loop would otherwise pick it
     up after the interrupt), no worker left behind; the rerun completes only the missing.
     driver_ignores_sigint: the driver started as a background job of a non-interactive shell
-    (SIGINT ignored, only the workers see it) stops all the same."""
+    (SIGINT ignored, only the workers see it) stops all the same. SIGTERM to the driver alone
+    (`kill PID`, a batch system's kill) does the same and exits 143, as `cfrpcut run` does."""
     f = tmp_path / "c.yaml"
     f.write_text(f"""version: 1
 name: ctrlc
@@ -549,13 +552,16 @@ sweep:
             assert time.time() < deadline and proc.poll() is None
             time.sleep(0.2)
         pids = [read_status(out / c.dir_name)["pid"] for c in camp.cases[1:3]]
-        os.killpg(proc.pid, signal.SIGINT)
+        if sig == signal.SIGINT:
+            os.killpg(proc.pid, sig)
+        else:
+            os.kill(proc.pid, sig)
         output, _ = proc.communicate(timeout=60)
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
             proc.wait()
-    assert proc.returncode == 130, output
+    assert proc.returncode == exit_code, output
     assert "interrupted" in output and "rerun" in output and "Traceback" not in output
     after = [read_status(out / c.dir_name) for c in camp.cases]
     assert [s["state"] for s in after] == ["done", "failed", "failed", "pending"], after

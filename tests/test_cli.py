@@ -11,7 +11,7 @@ import yaml
 from typer.testing import CliRunner
 
 from cfrpcut import __version__
-from cfrpcut.cli import app
+from cfrpcut.cli import app, console_main
 from cfrpcut.config import Case, load_case_text
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -43,6 +43,32 @@ def test_help_has_an_example(cmd):
 def test_top_level_help():
     r = runner.invoke(app, ["--help"])
     assert r.exit_code == 0 and all(c in r.output for c in COMMANDS)
+
+
+@pytest.mark.parametrize("args, says", [
+    (["run"], "Missing argument 'config'"), (["run", "--bogus", "x.yaml"], "--bogus"),
+    (["nosuch"], "No such command 'nosuch'"), (["campaign", "--jobs", "two", "c.yaml"], "--jobs"),
+    (["report"], "Missing argument")])
+def test_usage_errors_are_one_line(args, says, capsys):
+    """The executable (`console_main`) prints Click's usage errors as one line with the
+    command's help hint, exit 2 (Typer's own handler draws a framed box of five lines)."""
+    with pytest.raises(SystemExit) as e:
+        console_main(args)
+    err = capsys.readouterr().err
+    assert e.value.code == 2 and len(err.splitlines()) == 1, err
+    assert err.startswith("error: ") and says in err and "-h')" in err
+
+
+@pytest.mark.parametrize("args, code", [([], 0), (["--version"], 0), (["init"], 0),
+                                        (["validate", "nosuch.yaml"], 2)])
+def test_console_main_keeps_exit_codes(args, code, capsys):
+    """Bare `cfrpcut` prints the help; the commands' own exit codes come through."""
+    with pytest.raises(SystemExit) as e:
+        console_main(args)
+    out = capsys.readouterr().out
+    assert e.value.code == code
+    if not args:
+        assert "Commands" in out
 
 
 @pytest.mark.parametrize("method", ["sph", "fem"])

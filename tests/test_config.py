@@ -261,6 +261,8 @@ def test_negative_zero_is_the_same_case():
     a = validate_case(apply_overrides({"version": 1}, {"workpiece.fibre_orientation_deg": -0.0}))
     b = validate_case(apply_overrides({"version": 1}, {"workpiece.fibre_orientation_deg": 0}))
     assert physics_hash(a) == physics_hash(b)
+    # and it is printed as 0 (a label "-0deg" would name another case)
+    assert f"{a.workpiece.fibre_orientation_deg:g}" == "0"
 
 
 def test_method_switch_replaces_the_block():

@@ -81,8 +81,9 @@ def campaign(
     if dry_run:
         _dry_run_table(camp, out_dir)
         return
-    from cfrpcut.campaign.run import run_campaign
+    from cfrpcut.campaign.run import CampaignTerminated, run_campaign
     from cfrpcut.campaign.store import CampaignLocked
+    from cfrpcut.checkpoint import EXIT_SIGINT, EXIT_SIGTERM
 
     try:
         outcome = run_campaign(camp, out_dir, jobs=jobs, scheduler=scheduler, echo=typer.echo)
@@ -92,9 +93,10 @@ def campaign(
     except OSError as e:
         _fail(f"{out_dir}: {e.strerror or e}")
         return
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as e:
         typer.echo(f"interrupted: the cases that were running are not done; rerun "
                    f"'cfrpcut campaign {campaign_file}' to complete the missing ones", err=True)
-        raise typer.Exit(130) from None
+        raise typer.Exit(EXIT_SIGTERM if isinstance(e, CampaignTerminated) else EXIT_SIGINT) \
+            from None
     if not outcome.ok:
         raise typer.Exit(EXIT_CASES_FAILED)

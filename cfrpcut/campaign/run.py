@@ -136,6 +136,10 @@ def run_campaign(camp: Campaign, out_dir: str | Path, *, jobs: int | None = None
         return outcome
 
 
+class CampaignTerminated(KeyboardInterrupt):
+    """SIGTERM of the campaign's driver; `cfrpcut campaign` exits 143 on it, as `run` does."""
+
+
 @contextlib.contextmanager
 def _sigterm_as_interrupt():
     """SIGTERM (a batch system's kill, `kill PID`) stops the campaign like Ctrl-C: the workers
@@ -148,7 +152,7 @@ def _sigterm_as_interrupt():
         return
 
     def handler(signum, frame):
-        raise KeyboardInterrupt
+        raise CampaignTerminated
 
     old = signal.signal(signal.SIGTERM, handler)
     try:

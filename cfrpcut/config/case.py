@@ -20,7 +20,7 @@ import math
 from typing import Annotated, Any, Literal, Union
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 from pydantic_core import PydanticCustomError
 
 from cfrpcut.materials import data
@@ -44,6 +44,12 @@ class Block(BaseModel):
 
     model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False,
                               validate_default=True)
+
+    @field_validator("*")
+    @classmethod
+    def _no_negative_zero(cls, v: Any) -> Any:
+        """−0.0 is 0.0 (the same physics; printed, "θ = −0°" would read as another case)."""
+        return 0.0 if type(v) is float and v == 0.0 else v
 
 
 # --------------------------------------------------------------------------------------- tool
