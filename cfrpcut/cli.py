@@ -135,14 +135,14 @@ def run(
     Example: cfrpcut run configs/quickstart.yaml --out results --set method.spacing_um=1.5
     """
     from cfrpcut.checkpoint import EXIT_SIGINT, RunInterrupted
-    from cfrpcut.runner import SCENE_ONLY_STATUS, RunError, run_case, solver_for
+    from cfrpcut.runner import RunError, run_case, scene_only_status, solver_for
 
     case = _load(config, set_)
     out_dir = out if out is not None else Path(case.output.directory)
     for line in _case_lines(case):
         typer.echo(line)
     if solver_for(case) == "none":
-        typer.echo(f"note: {SCENE_ONLY_STATUS}")
+        typer.echo(f"note: {scene_only_status(case)}")
     try:
         path = run_case(case, out_dir, resume=resume)
     except (RunError, ConfigError) as e:
@@ -310,8 +310,6 @@ def info(
     """
     from cfrpcut.results import hdf5
 
-    if not result.exists():
-        fail(f"{result}: no such file")
     try:
         res = hdf5.check_result(result)  # every frame read too: their checksums verified
     except hdf5.ResultFileError as e:

@@ -25,9 +25,6 @@ import numpy as np
 from cfrpcut.config import Case, case_to_yaml
 from cfrpcut.locks import exclusive
 
-SCENE_ONLY_STATUS = "scene only: no solver is wired in yet for this method"
-
-
 class RunError(Exception):
     """A user-facing failure of a run (e.g. an unwritable output directory); one line."""
 
@@ -43,11 +40,11 @@ def _is_writable(d: Path) -> bool:
 def check_output_dir(out_dir: str | Path) -> Path:
     """Create the output directory if needed and check that it is writable (before any work)."""
     d = Path(out_dir)
-    if d.exists() and not d.is_dir():
-        raise RunError(f"{d}: the output path exists and is not a directory")
     try:
+        if d.exists() and not d.is_dir():
+            raise RunError(f"{d}: the output path exists and is not a directory")
         d.mkdir(parents=True, exist_ok=True)
-    except OSError as e:
+    except OSError as e:  # also a parent that cannot be entered (exists() raises then)
         raise RunError(f"{d}: cannot create the output directory ({e.strerror})") from None
     if not _is_writable(d):
         raise RunError(f"{d}: the output directory is not writable")
@@ -156,6 +153,12 @@ def solver_for(case: Case) -> str:
     if case.dimension == 2:
         return case.method.kind  # "sph" or "fem"
     return "none"
+
+
+def scene_only_status(case: Case) -> str:
+    if case.dimension == 2:
+        return "scene only: the solver is switched off (CFRPCUT_SOLVER=none)"
+    return "scene only: no 3D solver yet"
 
 
 def _progress_bar(case: Case, enabled: bool):
@@ -318,8 +321,9 @@ def _run_locked(case: Case, d: Path, path: Path, resume: bool, progress) -> Path
             raise RunError(str(e)) from None
     if resume_meta is not None:
         _say("--resume: this method has no checkpoints; starting from the beginning")
+    status = scene_only_status(case)
     summary = {
-        "solver": SCENE_ONLY_STATUS,
+        "solver": status,
         "complete_physics": False,
         "method": case.method.kind,
         "tool_speed_m_per_s": case.tool_speed_m_per_s,
@@ -327,7 +331,7 @@ def _run_locked(case: Case, d: Path, path: Path, resume: bool, progress) -> Path
         "inertial_stress_ratio": case.inertial_stress_ratio,
         "steps": 0,
     }
-    prov = provenance.collect(subcommand="run", case_name=case.name, solver=SCENE_ONLY_STATUS,
+    prov = provenance.collect(subcommand="run", case_name=case.name, solver=status,
                               wall_time_s=time.time() - t0, steps=0)
     try:
         return hdf5.write_result(result_path(case, d), config_yaml=case_to_yaml(case),

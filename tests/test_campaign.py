@@ -428,6 +428,16 @@ def test_a_bad_scheduler_address_is_one_line(address):
         dask_executor(address, None, 1)
 
 
+def test_no_scheduler_at_the_address_leaves_no_new_directory(tmp_path):
+    camp = load_campaign(write_campaign(tmp_path))
+    new, old = tmp_path / "new", tmp_path / "old"
+    old.mkdir()
+    for d in (new, old):
+        with pytest.raises(RuntimeError, match="cannot connect to the Dask scheduler"):
+            run_campaign(camp, d, scheduler="not a url", live=False, echo=lambda s: None)
+    assert not new.exists() and old.is_dir()
+
+
 def test_jobqueue_in_the_campaign_file(tmp_path):
     f = write_campaign(tmp_path, extra="""execution:
   dask:
@@ -562,7 +572,8 @@ sweep:
             os.killpg(proc.pid, signal.SIGKILL)
             proc.wait()
     assert proc.returncode == exit_code, output
-    assert "interrupted" in output and "rerun" in output and "Traceback" not in output
+    assert "interrupted" in output and "Traceback" not in output
+    assert f"rerun 'cfrpcut campaign {f} --out {out} --jobs 2'" in output, output
     after = [read_status(out / c.dir_name) for c in camp.cases]
     assert [s["state"] for s in after] == ["done", "failed", "failed", "pending"], after
     assert all("interrupted" in s["error"] for s in after[1:3]), after

@@ -116,7 +116,7 @@ def test_run_writes_a_result_and_info_reads_it(tmp_path):
     out = tmp_path / "res"
     r = runner.invoke(app, ["run", str(QUICK), "--out", str(out)])
     assert r.exit_code == 0, r.output
-    assert "no solver" in r.output
+    assert "the solver is switched off" in r.output
     files = sorted(p.name for p in out.iterdir())
     assert files == ["quickstart.h5"]
     res = read_result(out / "quickstart.h5")
@@ -251,6 +251,21 @@ def test_unwritable_output_directory(tmp_path, monkeypatch):
     assert r.exit_code == 2 and "not writable" in r.output.splitlines()[-1]
     assert r.output.splitlines()[-1].startswith("error: ")
     assert list(d.iterdir()) == []
+
+
+def test_output_under_a_directory_that_cannot_be_entered(tmp_path, monkeypatch):
+    # simulate a parent without search permission (Path.exists raises then; root may enter any)
+    blocked = tmp_path / "blocked"
+    real_exists = Path.exists
+
+    def exists(p, **kw):
+        if blocked in Path(p).parents:
+            raise PermissionError(13, "Permission denied")
+        return real_exists(p, **kw)
+    monkeypatch.setattr(Path, "exists", exists)
+    r = runner.invoke(app, ["run", str(QUICK), "--out", str(blocked / "sub")])
+    assert r.exit_code == 2 and r.output.splitlines()[-1] == \
+        f"error: {blocked / 'sub'}: cannot create the output directory (Permission denied)"
 
 
 def test_output_path_is_a_file(tmp_path):

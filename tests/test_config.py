@@ -255,6 +255,28 @@ def test_base_60_numbers_are_refused_and_quoted_text_is_kept():
     assert parse_set_options(["name='1:30'"]) == [("name", "1:30")]
 
 
+@pytest.mark.parametrize("text, reads_as", [("010", "octal"), ("-07", "octal"),
+                                            ("0x10", "hexadecimal"), ("0b11", "binary")])
+def test_numbers_in_another_base_are_refused(text, reads_as):
+    # YAML 1.1 reads 010 as 8: a depth of cut typed with a leading zero would silently be 8 µm
+    with pytest.raises(ConfigError, match=f"line 2: '{text}' reads as .*{reads_as}"):
+        load_case_text(f"version: 1\ncut: {{depth_um: {text}}}\n")
+    with pytest.raises(ConfigError, match=reads_as):
+        parse_set_options([f"cut.depth_um={text}"])
+    # decimal forms YAML 1.1 reads as written are kept
+    assert [v for _, v in parse_set_options(["a=10", "b=0", "c=010.5", "d=0.5"])] == \
+        [10, 0, 10.5, 0.5]
+
+
+def test_deeply_nested_yaml_is_one_error():
+    # PyYAML's composer recurses once per level: 600 levels exhaust Python's stack
+    deep = "[" * 600 + "]" * 600
+    with pytest.raises(ConfigError, match="nested too deeply"):
+        load_case_text(f"version: 1\ntool: {deep}\n")
+    with pytest.raises(ConfigError, match="nested too deeply"):
+        parse_set_options([f"tool.rake_deg={deep}"])
+
+
 def test_negative_zero_is_the_same_case():
     from cfrpcut.campaign.naming import physics_hash
 

@@ -90,3 +90,14 @@ def test_missing_file_and_directory(tmp_path):
     assert r.exit_code == 2 and r.output == f"error: {tmp_path / 'nope.yaml'}: no such file\n"
     r = runner.invoke(app, ["validate", str(tmp_path)])
     assert r.exit_code == 2 and "is a directory" in r.output and len(r.output.splitlines()) == 1
+
+
+def test_a_fifo_is_refused_not_waited_on(tmp_path):
+    # reading a FIFO blocks until a writer comes (forever); /dev/zero never ends
+    import os
+
+    fifo = tmp_path / "case.yaml"
+    os.mkfifo(fifo)
+    for f in (fifo, "/dev/zero"):
+        r = runner.invoke(app, ["validate", str(f)])
+        assert r.exit_code == 2 and r.output == f"error: {f}: not a regular file\n"

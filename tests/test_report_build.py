@@ -351,6 +351,11 @@ def test_read_measured_errors(tmp_path):
         p.write_text("theta_deg,Fc,Ft,unit\n" + extra)
         with pytest.raises(tables.MeasuredError, match="more fields than the header|Expected 4 fields"):
             tables.read_measured(p)
+    # a column given twice (pandas renames the second "Fc.1"), or θ as theta and theta_deg
+    for header, twice in (("theta_deg,Fc,Ft,unit,Fc", "Fc"), ("theta_deg,Fc,Ft,unit,theta", "theta_deg")):
+        p.write_text(header + "\n0,1,2,N/mm,3\n")
+        with pytest.raises(tables.MeasuredError, match=f"column\\(s\\) {twice} given twice"):
+            tables.read_measured(p)
     p.write_text("theta,Fc,Ft,unit\n0,100,50,N/m\n0,300,150,N/m\n")
     m = tables.read_measured(p)
     assert m.iloc[0]["Fc_N_per_mm"] == pytest.approx(0.2) and m.iloc[0]["n_measurements"] == 2
@@ -386,6 +391,24 @@ def test_cli(campaign, tmp_path):
     assert r.exit_code == 2 and "missing column" in r.output and not (tmp_path / "r2").exists()
     r = CliRunner().invoke(app, ["report", "--help"])
     assert "Example: cfrpcut report results/paper-2d" in r.output
+
+
+def test_cli_write_failure_is_one_line(campaign, tmp_path, monkeypatch):
+    """A full disk (or a file size limit) while writing: one line, exit 2, not a traceback."""
+    import typer
+
+    from cfrpcut.report import build
+
+    def boom(*a, **k):
+        raise OSError(28, "No space left on device")
+    monkeypatch.setattr(build, "render_markdown", boom)
+    root, _ = campaign
+    app = typer.Typer()
+    app.command()(report)
+    app.command("noop")(lambda: None)
+    r = CliRunner().invoke(app, ["report", str(root), "--out", str(tmp_path / "r")])
+    assert r.exit_code == 2 and r.output.splitlines()[-1].startswith("error: ") \
+        and "No space left on device" in r.output.splitlines()[-1], r.output
 
 
 def test_corrupted_frame_listed_and_skipped(tmp_path):

@@ -254,6 +254,9 @@ def test_missing_empty_directory_and_not_hdf5(tmp_path):
     with h5py.File(tmp_path / "other.h5", "w") as f:
         f["x"] = 1.0
     assert "not a cfrpcut result" in one_line_error(tmp_path / "other.h5")
+    (tmp_path / "a.h5").symlink_to(tmp_path / "b.h5")
+    (tmp_path / "b.h5").symlink_to(tmp_path / "a.h5")
+    assert one_line_error(tmp_path / "a.h5").startswith("cannot read (Too many levels")
 
 
 @pytest.mark.parametrize("fraction", [0.9, 0.5, 0.1, 0.001])
@@ -309,6 +312,28 @@ def test_schema_problems_give_one_line_reasons(tmp_path, tamper, expect):
     with h5py.File(p, "r+") as f:
         tamper(f)
     assert expect in one_line_error(p)
+
+
+def _replace(f, name, value):
+    del f[name]
+    f[name] = value
+
+
+@pytest.mark.parametrize("tamper, expect", [
+    (lambda f: _replace(f, "scene", np.arange(3)), "/scene is not a group"),
+    (lambda f: _replace(f, "history", np.arange(3)), "/history is not a group"),
+    (lambda f: f["scene"].create_group("extra"), "corrupted data in file structure"),
+    (lambda f: _replace(f, "frames/00001", [1.0]), "frame 00001 is not a group with position_m"),
+    (lambda f: f["frames/00000"].__delitem__("position_m"), "frame 00000 is not a group"),
+])
+def test_another_layout_gives_one_line_reasons(tmp_path, tamper, expect):
+    """A file of the right format whose groups and frames have another layout (a dataset
+    where a group belongs, a frame without positions): one line, not an AttributeError."""
+    p = tmp_path / "t.h5"
+    write_sample(p, frames=list(frames(k=2)))
+    with h5py.File(p, "r+") as f:
+        tamper(f)
+    assert expect in one_line_error(p, check_result)
 
 
 def test_unwritable_or_missing_output_directory(tmp_path):

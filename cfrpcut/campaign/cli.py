@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import shlex
 from pathlib import Path
 from typing import Annotated, Optional
 
@@ -79,7 +80,12 @@ def campaign(
         return
     out_dir = out if out is not None else Path("results") / camp.spec.name
     if dry_run:
-        _dry_run_table(camp, out_dir)
+        try:
+            if out_dir.exists() and not out_dir.is_dir():
+                _fail(f"{out_dir}: the campaign directory is a file")
+            _dry_run_table(camp, out_dir)
+        except OSError as e:
+            _fail(f"{e.filename or out_dir}: {e.strerror or e}")
         return
     from cfrpcut.campaign.run import CampaignTerminated, run_campaign
     from cfrpcut.campaign.store import CampaignLocked
@@ -91,11 +97,14 @@ def campaign(
         _fail(str(e))
         return
     except OSError as e:
-        _fail(f"{out_dir}: {e.strerror or e}")
+        _fail(f"{e.filename or out_dir}: {e.strerror or e}")
         return
     except KeyboardInterrupt as e:
+        again = [("--out", out), ("--jobs", jobs), ("--scheduler", scheduler)]
+        rerun = shlex.join(["cfrpcut", "campaign", str(campaign_file)]
+                           + [str(x) for opt, v in again if v is not None for x in (opt, v)])
         typer.echo(f"interrupted: the cases that were running are not done; rerun "
-                   f"'cfrpcut campaign {campaign_file}' to complete the missing ones", err=True)
+                   f"'{rerun}' to complete the missing ones", err=True)
         raise typer.Exit(EXIT_SIGTERM if isinstance(e, CampaignTerminated) else EXIT_SIGINT) \
             from None
     if not outcome.ok:

@@ -20,6 +20,7 @@ import contextlib
 import csv
 import hashlib
 import io
+import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -76,6 +77,7 @@ def run_campaign(camp: Campaign, out_dir: str | Path, *, jobs: int | None = None
     campaign file (tests pass a DaskExecutor on a LocalCluster); `runner` is the
     'module:function(case, out_dir) -> Path' that computes one case."""
     root = Path(out_dir)
+    fresh = not root.exists()
     root.mkdir(parents=True, exist_ok=True)
     with campaign_lock(root):
         atomic_write_text(root / "campaign.yaml", camp.text)
@@ -97,7 +99,12 @@ def run_campaign(camp: Campaign, out_dir: str | Path, *, jobs: int | None = None
             return outcome
         own = executor is None
         if own:
-            executor = _make_executor(camp, jobs, scheduler)
+            try:
+                executor = _make_executor(camp, jobs, scheduler)
+            except BaseException:  # e.g. no scheduler at the address: leave no new directory
+                if fresh:
+                    shutil.rmtree(root, ignore_errors=True)
+                raise
         try:
             tasks = []
             retry = 0

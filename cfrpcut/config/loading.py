@@ -63,12 +63,22 @@ def _construct_mapping(loader: StrictYamlLoader, node: yaml.MappingNode, deep: b
 StrictYamlLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
 
 
+_NOT_DECIMAL = [  # (pattern, how YAML 1.1 reads it); a reader and YAML 1.2 read them otherwise
+    (re.compile(r".*:.*"), "a base-60 number (1:30 is 90)"),
+    (re.compile(r"[-+]?0[0-7_]+"), "an octal number (010 is 8)"),
+    (re.compile(r"[-+]?0[xXbB].*"), "a hexadecimal or binary number"),
+]
+
+
 def _decimal_only(construct):
-    """YAML 1.1 reads 1:30 as a base-60 number (90): refused, as YAML 1.2 and a reader do not."""
+    """Numbers that YAML 1.1 reads in another base are refused (a physical input would change
+    silently): base 60, a leading zero (octal), 0x and 0b."""
     def checked(loader, node):
-        if ":" in str(node.value):
-            raise ConfigError(f"line {node.start_mark.line + 1}: {node.value!r} reads as a base-60 "
-                              f"number in YAML 1.1; write the number in decimal, or quote it")
+        for pattern, reads_as in _NOT_DECIMAL:
+            if pattern.fullmatch(str(node.value)):
+                raise ConfigError(f"line {node.start_mark.line + 1}: {node.value!r} reads as "
+                                  f"{reads_as} in YAML 1.1; write the number in decimal, or "
+                                  f"quote it")
         return construct(loader, node)
     return checked
 
@@ -99,12 +109,17 @@ def load_yaml(text: str, source: str) -> Any:
         raise ConfigError(f"{source}: YAML syntax error at {where}: {what}") from None
     except yaml.YAMLError as e:
         raise ConfigError(f"{source}: YAML error: {one_line(e)}") from None
+    except RecursionError:
+        raise ConfigError(f"{source}: YAML nested too deeply (a config has a few levels)") \
+            from None
 
 
 def read_text(path: str | Path, what: str = "case file") -> str:
     """A UTF-8 text file, or a one-line ConfigError saying why it cannot be read."""
     p = Path(path)
     try:
+        if p.exists() and not (p.is_file() or p.is_dir()):  # a FIFO would block, /dev/zero fill memory
+            raise ConfigError(f"{p}: not a regular file")
         return p.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise ConfigError(f"{p}: no such file") from None
@@ -162,6 +177,8 @@ def parse_set_options(items: Iterable[str]) -> list[tuple[str, Any]]:
         except (yaml.YAMLError, ConfigError) as e:
             raise ConfigError(f"--set {item}: the value is not valid YAML "
                               f"({one_line(getattr(e, 'problem', None) or e)})") from None
+        except RecursionError:
+            raise ConfigError(f"--set {path}=...: the value is nested too deeply") from None
         out.append((path, value))
     return out
 

@@ -46,8 +46,9 @@ def report(
     except (FileNotFoundError, NotADirectoryError, MeasuredError) as e:
         _fail(str(e))
         return
-    except PermissionError as e:
-        _fail(f"{e.filename or out}: cannot write the report ({e.strerror})")
+    except OSError as e:  # no permission, a full disk, a file size limit
+        _fail(f"{e.filename or out}: {e.strerror or e} (no report written; an earlier one "
+              f"is kept)")
         return
     for b in outcome.not_done:
         typer.echo(f"not analysed: {b['alias']} ({b['state']}{': ' + b['reason'] if b['reason'] else ''})")

@@ -171,7 +171,14 @@ def read_measured(path) -> pd.DataFrame:
         raise MeasuredError(f"{path}: not a readable CSV ({' '.join(str(e).split())})") from None
     raw.columns = [str(c).strip() for c in raw.columns]
     aliases = {"theta": "theta_deg", "θ": "theta_deg", "width": "width_mm"}
-    raw = raw.rename(columns={c: aliases.get(c, c) for c in raw.columns})
+    named = [aliases.get(c, c) for c in raw.columns]
+    # pandas reads a repeated header "Fc" as "Fc.1"; θ given as theta and theta_deg is one too
+    twice = sorted({c for c in named if named.count(c) > 1}
+                   | {c.rsplit(".", 1)[0] for c in named
+                      if c.rsplit(".", 1)[0] in named and c.rsplit(".", 1)[-1].isdigit()})
+    if twice:
+        raise MeasuredError(f"{path}: column(s) {', '.join(twice)} given twice")
+    raw.columns = named
     missing = [c for c in ("theta_deg", "Fc", "Ft", "unit") if c not in raw.columns]
     if missing:
         raise MeasuredError(f"{path}: missing column(s) {', '.join(missing)} (need theta_deg, Fc, Ft, unit, "

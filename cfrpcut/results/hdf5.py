@@ -465,6 +465,8 @@ class FrameSequence(Sequence):
         name = self._names[i]
         with _reading(self._path, f"frame {name}") as f:
             g = f["frames"][name]
+            if not isinstance(g, h5py.Group) or "position_m" not in g:
+                raise ResultFileError(self._path, f"frame {name} is not a group with position_m")
             out = {k: _read_ds(self._path, g[k]) for k in g}
             out.update(_read_attrs(g))
         return out
@@ -508,6 +510,11 @@ class ResultFile:
     scene_units: dict[str, str] = field(default_factory=dict)
 
 
+# what h5py and numpy raise on a damaged file or one of another layout (a dataset where a
+# group belongs, a scalar where an array does)
+_DAMAGE = (OSError, KeyError, ValueError, RuntimeError, TypeError, AttributeError, IndexError)
+
+
 class _reading:
     """Open a result for reading, turning every HDF5/IO failure into ResultFileError."""
 
@@ -529,7 +536,7 @@ class _reading:
             self.f.close()
         except Exception:  # noqa: BLE001
             pass
-        if exc_type is not None and issubclass(exc_type, (OSError, KeyError, ValueError, RuntimeError, TypeError)) \
+        if exc_type is not None and issubclass(exc_type, _DAMAGE) \
                 and not issubclass(exc_type, ResultFileError):
             msg = str(exc).splitlines()[0] if str(exc) else exc_type.__name__
             where = f" in {self.what}" if self.what else ""
@@ -543,14 +550,14 @@ def read_result(path) -> ResultFile:
     or fails a checksum (config, history, scene; frames are checked when read, or all at
     once by `check_result`)."""
     path = Path(path)
-    if not path.exists():
-        raise ResultFileError(path, "no such file")
-    if path.is_dir():
-        raise ResultFileError(path, "is a directory, not a result file")
     try:
+        if path.is_dir():
+            raise ResultFileError(path, "is a directory, not a result file")
         with open(path, "rb") as fh:
             head = fh.read(8)
-    except OSError as e:
+    except FileNotFoundError:
+        raise ResultFileError(path, "no such file") from None
+    except OSError as e:  # no permission, a symbolic link loop, ...
         raise ResultFileError(path, f"cannot read ({e.strerror})") from e
     if head != b"\x89HDF\r\n\x1a\n":
         raise ResultFileError(path, "not an HDF5 file (bad signature)" if head else "empty file")
@@ -564,6 +571,8 @@ def read_result(path) -> ResultFile:
         for g in REQUIRED_GROUPS:
             if g not in f:
                 raise ResultFileError(path, f"missing group /{g}")
+            if g != "config" and not isinstance(f[g], h5py.Group):
+                raise ResultFileError(path, f"/{g} is not a group")
         if not attrs.get("complete", False):
             raise ResultFileError(path, "incomplete: the writer did not finish (complete = False)")
         cfg = f["config"]
