@@ -216,6 +216,8 @@ def analyse_result(res, alias: str | None = None, status: dict | None = None) ->
                 sources.add("history")
             else:
                 row[k] = float("nan")
+        if stats is not None and comp == "Fc":
+            extras["Fc_blocks"] = stats  # the plot draws the p-block means the test compares
         if stats is not None and (len(from_summary) < 3 or comp == "Fc"):
             row["steady_n_blocks"] = stats.n_blocks
             if stats.n_blocks > 0:

@@ -96,6 +96,11 @@ def force_history(path, ex: dict):
     win = ex.get("window")
     if win is not None:
         ax.axvspan(win[0], win[1], color="0.85", zorder=0, label="steady window")
+    blocks = ex.get("Fc_blocks")
+    if blocks is not None and blocks.n_blocks > 0:  # what DESIGN.md's test compares, block by block
+        edges = blocks.window_start_um + blocks.period_um * np.arange(blocks.n_blocks + 1)
+        ax.stairs(blocks.block_means, edges, baseline=None, color="k", lw=1.4,
+                  label="Fc p-block means")
     ax.set_xlabel("tool travel (µm)")
     ax.set_ylabel("force (N/mm)")
     ax.set_title(f"{ex['alias']}: {str(ex.get('method') or '').upper()} θ = {ex.get('theta_deg', np.nan):g}°")
