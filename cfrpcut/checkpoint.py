@@ -156,9 +156,12 @@ def clean_stale(case, out_dir, result_path: Path, partial: Path, resume: bool, s
             shutil.rmtree(ckdir)
         return None
     if not has_checkpoint(ckdir):
-        if ckdir.exists():
+        if ckdir.exists():  # frames only: the run stopped before its first checkpoint
             shutil.rmtree(ckdir)
-        say(f"--resume: no checkpoint in {ckdir}; starting from step 0")
+            say(f"--resume: {ckdir} holds frames but no state (the run stopped before its "
+                f"first checkpoint): removed it, starting from step 0")
+        else:
+            say(f"--resume: no checkpoint in {ckdir}; starting from step 0")
         return None
     meta = read_meta(ckdir)
     check_compatible(case, meta, ckdir)

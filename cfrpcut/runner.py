@@ -25,6 +25,7 @@ import numpy as np
 from cfrpcut.config import Case, case_to_yaml
 from cfrpcut.locks import exclusive
 
+
 class RunError(Exception):
     """A user-facing failure of a run (e.g. an unwritable output directory); one line."""
 
