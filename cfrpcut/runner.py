@@ -312,12 +312,15 @@ def _run_locked(case: Case, d: Path, path: Path, resume: bool, progress) -> Path
         check_free_space(d, estimate_result_bytes(case, scene))
     if kind != "none":
         from cfrpcut.engine.driver import HealthError
+        from cfrpcut.fem.mesh import MeshError
         try:
             ck = C.Checkpointer(case, d, resume_meta=resume_meta, say=_say)
             with ck.signals():
                 return with_xdmf(_run_solver(kind, case, d, scene, t0, ck, progress))
         except HealthError as e:
             raise RunError(f"{kind}: {e.diagnosis}") from None
+        except MeshError as e:
+            raise RunError(f"{kind}: {e}") from None
         except C.CheckpointError as e:
             raise RunError(str(e)) from None
     if resume_meta is not None:

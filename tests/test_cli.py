@@ -317,6 +317,22 @@ def test_size_estimate_scales_with_frames():
 
 
 @pytest.mark.solver
+def test_a_mesh_gmsh_cannot_make_is_one_line_and_writes_nothing(tmp_path, monkeypatch):
+    """A workpiece gmsh fails on at every tie-face size (as θ = 88° did before the sides were
+    straightened; simulated here) stops the run with one line, exit 2, and no file."""
+    import cfrpcut.fem.mesh as fm
+
+    def fail(*a, **k):
+        raise fm.MeshError("gmsh could not mesh the EHM workpiece (1D mesh cannot be divided by 2)")
+    monkeypatch.setattr(fm, "workpiece_mesh", fail)
+    r = runner.invoke(app, ["run", str(QUICK), "--set", "method.kind=fem", "--out", str(tmp_path)])
+    assert r.exit_code == 2
+    err = [ln for ln in r.output.splitlines() if ln.startswith("error:")]
+    assert len(err) == 1 and "fem: gmsh could not mesh" in err[0] and "Traceback" not in r.output
+    assert [p for p in tmp_path.rglob("*") if p.is_file()] == []
+
+
+@pytest.mark.solver
 def test_fem_without_gmsh_is_one_line_and_writes_nothing(tmp_path, monkeypatch):
     """`method: fem` needs the optional gmsh (the `fem` extra): without it the run stops before
     any work with one line naming the extra, exit 2, and no file (simulated by hiding gmsh

@@ -34,7 +34,10 @@ def test_two_zone_mesh_grades_to_ten_microns_and_ties_every_bottom_node(theta):
     assert np.all(tz.tie.masters >= tz.n_micro_nodes)
 
 
-@pytest.mark.parametrize("theta", [0, 10, 30, 45, 90, 135, 150, 170])
+# 80, 88, 89.9, 90.1, 92: the sides lean by 2.8, 0.56, 0.03, 0.03, 0.56 µm over the 16 µm
+# depth; below one EHM element (2 µm) gmsh could not mesh the sliver at the ends (a short
+# edge of one segment, "1D mesh cannot be divided by 2") until those sides were straightened.
+@pytest.mark.parametrize("theta", [0, 10, 30, 45, 80, 88, 89.9, 90, 90.1, 92, 135, 150, 170])
 def test_workpiece_is_a_rectangle_with_the_micro_zone_tied_inside(theta):
     micro = fm.micro_zone_mesh(theta, 50.0, 16.0, 1.0, 0.3)
     wp = fm.workpiece_mesh(micro, 30.0)
@@ -46,8 +49,12 @@ def test_workpiece_is_a_rectangle_with_the_micro_zone_tied_inside(theta):
     assert quality.flat_top(m) and yt == 0.0
     assert np.all(m.nodes_um[:, 0] >= x0) and np.all(m.nodes_um[:, 0] <= x1)
     ehm = slice(wp.n_micro_elements, None)
-    assert quality.element_angles_deg(m.nodes_um, m.quads[ehm]).min() >= 20.0
-    assert quality.aspect_ratio(m.nodes_um, m.quads[ehm]).max() <= 5.0
+    inclined = 30 <= theta <= 150 and 16.0 / abs(np.tan(np.radians(theta))) >= 2.0  # by 2 seeds
+    # the EHM triangle at an inclined end has the angle 90° − θ at its tip; one element takes
+    # it, and with it an aspect of about 1 / sin(tip) (5.8 at 10°)
+    tip = abs(90.0 - theta) if inclined else 90.0
+    assert quality.element_angles_deg(m.nodes_um, m.quads[ehm]).min() >= min(20.0, tip) - 1e-9
+    assert quality.aspect_ratio(m.nodes_um, m.quads[ehm]).max() <= max(5.0, 1.0 / math.sin(math.radians(tip)))
     t = wp.tie
     p = m.nodes_um[t.slaves]
     q = t.weights[:, :1] * m.nodes_um[t.masters[:, 0]] + t.weights[:, 1:] * m.nodes_um[t.masters[:, 1]]
@@ -59,8 +66,37 @@ def test_workpiece_is_a_rectangle_with_the_micro_zone_tied_inside(theta):
     # slaves: the micro bottom, plus each inclined side
     bottom = micro.node_set("bottom")
     assert np.isin(bottom, t.slaves).all()
-    inclined = 30 <= theta <= 150 and theta != 90
     assert (len(t.slaves) > len(bottom)) == inclined
+    assert ("straightened_sides" in m.info) == (30 <= theta <= 150 and not inclined and theta != 90)
+    # the micro zone keeps its elements (none inverted above) and its phases
+    assert np.array_equal(m.phase[:wp.n_micro_elements], micro.phase)
+
+
+@pytest.mark.parametrize("theta, scaled", [(85.0, True), (45.0, False), (90.0, False)])
+def test_ehm_density_brings_the_end_triangle_tips_to_the_micro_zone_step(theta, scaled):
+    """The quickstart scene at seed 2: at 85° the end triangles' 5° tips hold EHM elements
+    whose step is several times below the micro zone's; the model raises their density until
+    each step is the micro zone's smallest (to roundoff) and changes nothing else; at 45° and
+    90° every density is the phase's."""
+    from cfrpcut.config import load_case
+    from cfrpcut.fem.method import build_model
+    case = load_case("configs/quickstart.yaml", ["method.kind=fem", "method.seed_um=2",
+                                                 f"workpiece.fibre_orientation_deg={theta}"])
+    model = build_model(case)
+    d = model.state.method
+    ph, q = d["phase"], d["quads"]
+    mat = case.materials
+    rho_phase = np.array([mat.matrix.density_kg_per_m3, mat.fibre.density_kg_per_m3,
+                          mat.ehm.density_kg_per_m3])[ph]
+    c_phase = d["c_el"] * np.sqrt(d["rho0"] / rho_phase)   # c ∝ ρ^(-1/2)
+    L = np.empty(len(q))
+    quad.characteristic_length(model.mesh.nodes_um * 1e-6, q, L)
+    micro_min = (L / c_phase)[ph != fm.EHM].min()
+    assert ((L / c_phase)[ph == fm.EHM].min() < 0.5 * micro_min) == scaled
+    raised = d["rho0"] > rho_phase
+    assert np.all(ph[raised] == fm.EHM) and np.all((L / c_phase)[raised] < micro_min)
+    assert (L / d["c_el"]).min() == pytest.approx(micro_min, rel=1e-12)
+    assert (model.ehm_mass_added_fraction > 0) == scaled
 
 
 def test_tie_interpolates_affine_fields_and_conserves_force_and_mass():

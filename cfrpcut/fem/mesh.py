@@ -489,10 +489,14 @@ def ehm_zone_mesh(x_left_um, x_right_um, y_top_um, depth_um, top_size_um=2.0, ma
         gmsh.model.mesh.generate(2)
         tags, coords, _ = gmsh.model.mesh.getNodes()
         et, _e, enodes = gmsh.model.mesh.getElements(2)
+    except Exception as e:
+        if type(e) is not Exception:  # gmsh raises bare Exception; anything else is ours
+            raise
+        raise MeshError(f"gmsh could not mesh the EHM workpiece ({e})") from None
     finally:
         gmsh.finalize()
     if list(et) != [3]:
-        raise RuntimeError(f"gmsh left non-quad elements (types {list(et)}) in the EHM zone")
+        raise MeshError(f"gmsh left non-quad elements (types {list(et)}) in the EHM zone")
     nodes, conn = _compact(tags, coords, enodes[0])
     for val, col in ((y0, 1), (yb, 1), (xt[0], 0), (xt[-1], 0)):
         nodes[np.abs(nodes[:, col] - val) < 1e-9 * top_size_um, col] = val
@@ -621,6 +625,45 @@ def _pick_every(chain, nodes, target):
     return chain[pick]
 
 
+class MeshError(RuntimeError):
+    """gmsh could not mesh the EHM workpiece around a micro zone (one line, names the cause)."""
+
+
+def _straighten_sides(micro: QuadMesh, lean_below_um: float) -> QuadMesh:
+    """``micro`` with each fibre-parallel side that leans by less than ``lean_below_um`` over
+    the zone's depth (θ near 90°) made vertical, through its outermost node.
+
+    Such a side would leave a sliver triangle of EHM at the workpiece end, thinner than one
+    EHM element (gmsh cannot give its short edge the two segments full-quad needs, and its
+    elements would set the time step). Each node moves along x by the side's offset at its
+    height, d(y), times max(0, 1 − distance inside the side / (2·lean_below_um)): the end
+    cells widen by at most d, the next ones by less, so cell widths change by at most half
+    (d < lean_below_um) and no cell inverts. Interfaces inside stay where they were except
+    within that blend band of the end, whose cells keep their phase. A choice of this
+    implementation.
+    """
+    x = micro.nodes_um.copy()
+    info = dict(micro.info)
+    _, left, right = _micro_boundary_chains(micro)
+    band = 2.0 * lean_below_um
+    for chain, name, outward in ((left, "left_line", -1.0), (right, "right_line", 1.0)):
+        xs = micro.nodes_um[chain, 0]
+        lean = float(xs.max() - xs.min())
+        if not 1e-9 < lean < lean_below_um:
+            continue
+        (px, py), (dx, dy) = info[name]
+        x_side = px + (x[:, 1] - py) * dx / dy          # the side's x at each node's height
+        x_end = float(xs.max() if outward > 0 else xs.min())
+        inside = outward * (x_side - x[:, 0])             # ≥ 0 inside the zone
+        x[:, 0] += (x_end - x_side) * np.clip(1.0 - inside / band, 0.0, 1.0)
+        x[chain, 0] = x_end                               # exactly vertical
+        info[name] = ((x_end, 0.0), (0.0, 1.0))
+        info.setdefault("straightened_sides", []).append(name.split("_")[0])
+    if "straightened_sides" not in info:
+        return micro
+    return QuadMesh(x, micro.quads, micro.phase, info)
+
+
 def workpiece_mesh(micro: QuadMesh, ehm_depth_um, top_size_um=None, max_size_um=10.0,
                    grading=0.3) -> TwoZoneMesh:
     """The micro zone inside a rectangular workpiece of EHM, tied along every micro boundary but the top.
@@ -630,12 +673,16 @@ def workpiece_mesh(micro: QuadMesh, ehm_depth_um, top_size_um=None, max_size_um=
     zone the two triangles at its ends, one of which reaches the top surface), so the
     workpiece has vertical ends for every θ. The EHM is meshed by gmsh (full-quad), sized
     ``top_size_um`` (default 2 seeds) along the tie and growing by ``grading`` µm per µm of
-    distance up to ``max_size_um``. The tie is nested as in ``two_zone_mesh``.
+    distance up to ``max_size_um``. The tie is nested as in ``two_zone_mesh``. A side that
+    leans by less than one EHM element (θ near 90°) is first made vertical
+    (``_straighten_sides``; ``info["straightened_sides"]``) and is then an end of the
+    workpiece, not tied. gmsh's failures are raised as MeshError.
     """
     import gmsh
     from cfrpcut.fem.tie import build_tie
     h = micro.info.get("seed_um", 1.0)
     top = 2.0 * h if top_size_um is None else float(top_size_um)
+    micro = _straighten_sides(micro, top)
     xm = micro.nodes_um
     X0, X1 = float(xm[:, 0].min()), float(xm[:, 0].max())
     yb = float(micro.info["y_bottom_um"])
@@ -729,12 +776,16 @@ def workpiece_mesh(micro: QuadMesh, ehm_depth_um, top_size_um=None, max_size_um=
         gmsh.model.mesh.generate(2)
         tags, coords, _ = gmsh.model.mesh.getNodes()
         et, _e, enodes = gmsh.model.mesh.getElements(2)
+    except Exception as e:
+        if type(e) is not Exception:  # gmsh raises bare Exception; anything else is ours
+            raise
+        raise MeshError(f"gmsh could not mesh the EHM workpiece ({e})") from None
     finally:
         gmsh.finalize()
     if len(et) == 1 and et[0] == 3:
         enodes = [np.concatenate(list(enodes))]
     if list(et) != [3]:
-        raise RuntimeError(f"gmsh left non-quad elements (types {list(et)}) in the EHM zone")
+        raise MeshError(f"gmsh left non-quad elements (types {list(et)}) in the EHM zone")
     enodes_xy, conn = _compact(tags, coords, enodes[0])
     for val, col in ((0.0, 1), (ybot, 1), (X0, 0), (X1, 0)):
         enodes_xy[np.abs(enodes_xy[:, col] - val) < 1e-9 * top, col] = val
@@ -761,7 +812,7 @@ def workpiece_mesh(micro: QuadMesh, ehm_depth_um, top_size_um=None, max_size_um=
     near = np.argmin(np.linalg.norm(enodes_xy[ids][:, None, :] - sp[None, :, :], axis=2), axis=1)
     enodes_xy[ids] = sp[near]
     if len(np.unique(near)) != len(near) or np.any(quality_areas(ehm) <= 0):
-        raise RuntimeError("the EHM tie face could not be nested in the micro-zone boundary: use a coarser top_size_um")
+        raise MeshError("the EHM tie face could not be nested in the micro-zone boundary: use a coarser top_size_um")
     n0 = micro.n_nodes
     nodes = np.concatenate([xm, enodes_xy])
     quads = np.concatenate([micro.quads, conn + n0])

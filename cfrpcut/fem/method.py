@@ -63,6 +63,7 @@ class FemModel:
     seed_um: float
     n_clipped: int = 0        # elements removed before the run (clipped_elements)
     clipped: np.ndarray | None = None  # (m,) bool: those elements
+    ehm_mass_added_fraction: float = 0.0  # ehm_density_factors' added mass / the physical mass
 
 
 def mesh_offset_um(scene) -> float:
@@ -117,7 +118,7 @@ EHM_TOP_SIZES_SEEDS = (2.0, 3.0, 4.0)
 def build_mesh(scene, seed_um: float):
     """(TwoZoneMesh, CohesiveMesh) of a 2D scene: micro zone + EHM workpiece + cohesive split."""
     from cfrpcut.fem.cohesive_mesh import split_two_zone
-    from cfrpcut.fem.mesh import micro_zone_mesh, workpiece_mesh
+    from cfrpcut.fem.mesh import MeshError, micro_zone_mesh, workpiece_mesh
     mz = scene.micro_zone
     lay = scene.layout
     micro = micro_zone_mesh(lay.theta_deg, mz.width, mz.height, seed_um=seed_um,
@@ -129,7 +130,7 @@ def build_mesh(scene, seed_um: float):
             tz = workpiece_mesh(micro, scene.ehm_depth_um, top_size_um=k * seed_um,
                                 max_size_um=scene.ehm_element_size_um)
             break
-        except RuntimeError as e:           # the tie face could not be nested: coarser
+        except MeshError as e:              # gmsh failed or the tie face could not be nested: coarser
             err = e
     else:
         raise err
@@ -159,6 +160,29 @@ def _cohesive_omega2(cm, mass, K):
     return w2 / ell
 
 
+def ehm_density_factors(X, quads, phase, c_el) -> np.ndarray:
+    """(m,) density factor per element: (dt_micro / dt_e)² for an EHM element whose stable step
+    dt_e = L / c (`quad.characteristic_length`) is below the micro zone's smallest, dt_micro,
+    1 elsewhere (docs/fem.md "EHM density at the workpiece ends").
+
+    Where the micro zone's sides lean (θ away from 0° and 90°), the EHM triangles at the
+    workpiece ends have the angle |90° − θ| at their tips (5° at θ = 85°), and the element
+    there would set a step several times below the micro zone's. Raising its density brings
+    its step up to the micro zone's: selective mass scaling of a few far-field elements, the
+    mass added reported in /summary (`ehm_mass_added_fraction`). A choice of this
+    implementation; the shipped 0°/45°/90°/135° meshes have no such element (factor 1).
+    """
+    from cfrpcut.fem.quad import characteristic_length
+    L = np.empty(quads.shape[0])
+    characteristic_length(X, quads, L)
+    dt = L / c_el
+    micro = phase != EHM
+    if not micro.any() or micro.all():
+        return np.ones(quads.shape[0])
+    slow = ~micro & (dt < dt[micro].min())
+    return np.where(slow, (dt[micro].min() / dt) ** 2, 1.0)
+
+
 def method_arrays(cm, tz, props: dict, densities: dict, shear: dict, *, kappa_s: float,
                   kappa_v: float, bulk_q1: float, bulk_q2: float,
                   alive0=None, self_contact: bool = False, penalty_c: float = SELF_CONTACT_PENALTY_C,
@@ -186,6 +210,8 @@ def method_arrays(cm, tz, props: dict, densities: dict, shear: dict, *, kappa_s:
     M = np.array([P.matrix_p_wave_modulus(props["matrix"]),
                   P.orthotropic_p_wave_modulus(props["fibre"]),
                   P.orthotropic_p_wave_modulus(props["ehm"])])[phase]
+    c_el = np.sqrt(M / rho)
+    rho = rho * ehm_density_factors(X, quads, phase, c_el)
     c_el = np.sqrt(M / rho)
     G = np.array([shear[MATRIX], shear[FIBRE], shear[EHM]])[phase]
     qm = QuadModel(X, quads, G, kappa_stiffness=kappa_s, density=rho, wave_speed=c_el,
@@ -352,8 +378,10 @@ def build_model(case, scene=None) -> FemModel:
     state = make_state(x, mass, geom, start, cfg, offset=np.zeros(x.shape[0]), ehm=ehm_node,
                        fixed=fixed, method=data, active=data["node_live"].astype(np.uint8))
     t_end = travel_time(scene.tool_travel_um * 1e-6, case.cut.ramp_um * 1e-6, cfg.scaled_speed)
+    rho_phys = np.array([dens[MATRIX], dens[FIBRE], dens[EHM]])[data["phase"]] * data["area0"]
+    added = float(np.sum(data["rho0"] * data["area0"] - rho_phys) / np.sum(rho_phys))
     return FemModel(state, cm, tz, props, scene, t_end, time.perf_counter() - t0,
-                    tz.n_micro_elements, seed, int(np.count_nonzero(clip)), clip)
+                    tz.n_micro_elements, seed, int(np.count_nonzero(clip)), clip, added)
 
 
 # ------------------------------------------------------------------------------ output
@@ -471,6 +499,7 @@ def summarise(case, model: FemModel, hist: dict, timing: dict) -> dict:
            "n_inverted_deleted": int(d["ist"][S.I_BAD]),
            "n_debris_removed": int(d["ist"][S.I_DEBRIS]),
            "n_clipped_at_start": int(model.n_clipped),
+           "ehm_mass_added_fraction": model.ehm_mass_added_fraction,
            "eroded_elastic_J_per_m": float(d["wacc"][S.W_ER_ELASTIC]),
            "eroded_elastic_kernel_formula_J_per_m": float(d["wacc"][S.W_ER_KERNEL]),
            "eroded_kinetic_J_per_m": float(d["wacc"][S.W_ER_KE]),
