@@ -213,6 +213,12 @@ def test_micro_zone_against_depth_and_edge():
                                         workpiece={"micro_zone_depth_um": 5.0})
 
 
+def test_depth_of_cut_must_be_resolved():
+    msg = err(cut={"depth_um": 1.5}, method={"kind": "sph", "spacing_um": 1.0})
+    assert msg.startswith("cut.depth_um = 1.5") and "method.spacing_um = 1" in msg
+    case(cut={"depth_um": 2.0}, method={"kind": "sph", "spacing_um": 1.0})
+
+
 def test_error_message_format_example():
     assert err(tool={"rake_deg": 95}) == "tool.rake_deg = 95: must be between -45 and 60 (degrees)"
 

@@ -615,6 +615,10 @@ class Case(Block):
         if mz < 2.0 * res:
             raise conflict(f"workpiece.micro_zone_depth_um = {_g(mz)} is thinner than two "
                            f"spacings / seeds ({res_path} = {_g(res)})")
+        if cut.depth_um < 2.0 * res:  # 0.5 µm at 2 µm ran with the tool above every particle
+            raise conflict(f"cut.depth_um = {_g(cut.depth_um)} is thinner than two spacings / "
+                           f"seeds ({res_path} = {_g(res)}): the layer cut is not resolved; "
+                           f"refine {res_path} to at most {_g(cut.depth_um / 2.0)}")
         if tool.rake_face_top_um < 2.0 * cut.depth_um:
             raise conflict(
                 f"tool.rake_face_length_um = {_g(tool.rake_face_length_um)} at tool.rake_deg = "
