@@ -222,9 +222,14 @@ def result_lines(s: dict) -> list[str]:
     pct = 100.0 * num("ke_over_ie_share_above_limit")
     pct_txt = f"{pct:.0f}" if pct >= 1.0 or pct == 0.0 else f"{pct:.1g}"  # 0.3 %, not 0 %
     above = f", above it in {pct_txt} % of the samples" if math.isfinite(pct) else ""
+    vr, w0 = num("viscous_ratio"), num("quasi_static_from_um")
+    window = f"from {w0:.3g} µm of travel on" if math.isfinite(w0) else "in the window"
+    vr_txt = (f"{vr:.2g}" if math.isfinite(vr) else
+              f"not defined (no plastic, damage or viscous dissipation {window})" if math.isnan(vr)
+              else f"infinite (viscous dissipation but no plastic or damage work {window})")
     lines.append(f"  quasi-static: {_yes(s.get('quasi_static'))}: KE/IE max {num('ke_over_ie'):.2g} (limit "
                  f"{KE_IE_MAX:g}; mean {num('ke_over_ie_mean'):.2g}{above}), viscous ratio "
-                 f"{num('viscous_ratio'):.2g} (limit {VISCOUS_MAX:g})")
+                 f"{vr_txt} (limit {VISCOUS_MAX:g})")
     if s.get("surface_measured"):
         lines.append(f"  bouncing back {num('bouncing_back_um'):.2f} µm (mean "
                      f"{num('bouncing_back_mean_um'):.2f} ± {num('bouncing_back_std_um'):.2f} over "

@@ -189,6 +189,12 @@ def test_result_lines_say_what_the_run_found():
         "  quasi-static: no: KE/IE max 0.4 (limit 0.05; mean 0.16, above it in 33 % of the "
         "samples), viscous ratio 1.3 (limit 0.05)")
     assert "above it in 0.3 % of the samples" in result_lines(_summary(ke_over_ie_share_above_limit=0.003))[1]
+    # a cut that ends within the transient leaves no dissipation to form the ratio from: say so
+    assert result_lines(_summary(viscous_ratio=float("nan"), quasi_static_from_um=7.0))[1].endswith(
+        "viscous ratio not defined (no plastic, damage or viscous dissipation from 7 µm of travel on) "
+        "(limit 0.05)")
+    assert "viscous ratio infinite (viscous dissipation but no plastic or damage work" in result_lines(
+        _summary(viscous_ratio=float("inf")))[1]
     assert lines[2] == ("  bouncing back 0.95 µm (mean 0.80 ± 0.28 over 10 frames), actual depth of "
                         "cut 14.05 µm; recovery converged: yes")
     assert lines[3] == ("  damage depth 28.9 µm below the cutting plane (deleted elements and "

@@ -49,6 +49,33 @@ EHM = 2
 STRUCTURED_MIN_DEG = 30.0
 
 
+class MeshError(RuntimeError):
+    """gmsh could not make a mesh (one line, names the zone and gmsh's reason)."""
+
+
+def _full_quad(gmsh, what: str, optimize: bool = False):
+    """gmsh's full-quad 2D mesh of the current model (frontal-Delaunay for quads, simple
+    full-quad recombination, 10 smoothing passes; ``optimize``: 5 Laplace passes after):
+    (node tags, coordinates, quad node tags). MeshError naming ``what`` where gmsh fails or
+    leaves other elements."""
+    for name, value in (("Mesh.Algorithm", 8), ("Mesh.RecombineAll", 1),
+                        ("Mesh.RecombinationAlgorithm", 2), ("Mesh.Smoothing", 10)):
+        gmsh.option.setNumber(name, value)
+    try:
+        gmsh.model.mesh.generate(2)
+        if optimize:
+            gmsh.model.mesh.optimize("Laplace2D", niter=5)
+    except Exception as e:
+        if type(e) is not Exception:  # gmsh raises bare Exception; anything else is ours
+            raise
+        raise MeshError(f"gmsh could not mesh {what} ({e})") from None
+    tags, coords, _ = gmsh.model.mesh.getNodes()
+    et, _e, enodes = gmsh.model.mesh.getElements(2)
+    if list(et) != [3]:
+        raise MeshError(f"gmsh left non-quad elements (types {list(et)}) in {what}")
+    return tags, coords, enodes[0]
+
+
 @dataclass
 class QuadMesh:
     """A 2D quad mesh: nodes (n, 2) µm, quads (m, 4) int64 counter-clockwise, phase (m,) int8.
@@ -345,14 +372,7 @@ def unstructured_mesh(theta_deg, length_um, depth_um, seed_um, offset_um, fibre_
         gmsh.option.setNumber("Mesh.MeshSizeMax", h)
         gmsh.option.setNumber("Mesh.MeshSizeFromPoints", 0)
         gmsh.option.setNumber("Mesh.MeshSizeExtendFromBoundary", 0)
-        gmsh.option.setNumber("Mesh.Algorithm", 8)
-        gmsh.option.setNumber("Mesh.RecombineAll", 1)
-        gmsh.option.setNumber("Mesh.RecombinationAlgorithm", 2)
-        gmsh.option.setNumber("Mesh.Smoothing", 10)
-        gmsh.model.mesh.generate(2)
-        gmsh.model.mesh.optimize("Laplace2D", niter=5)
-        tags, coords, _ = gmsh.model.mesh.getNodes()
-        et, _etags, enodes = gmsh.model.mesh.getElements(2)
+        tags, coords, quad_tags = _full_quad(gmsh, f"the micro zone at θ = {theta_deg}", optimize=True)
     finally:
         gmsh.finalize()
     coords = coords.reshape(-1, 3)[:, :2]
@@ -360,9 +380,7 @@ def unstructured_mesh(theta_deg, length_um, depth_um, seed_um, offset_um, fibre_
     tags = tags[order]
     coords = coords[order]
     index = {int(tg): i for i, tg in enumerate(tags)}
-    if list(et) != [3]:
-        raise RuntimeError(f"gmsh left non-quad elements (types {list(et)}) at θ = {theta_deg}")
-    conn = np.array([index[int(n)] for n in enodes[0]], dtype=np.int64).reshape(-1, 4)
+    conn = np.array([index[int(n)] for n in quad_tags], dtype=np.int64).reshape(-1, 4)
     used = np.unique(conn)
     remap = -np.ones(len(coords), dtype=np.int64)
     remap[used] = np.arange(len(used))
@@ -482,22 +500,10 @@ def ehm_zone_mesh(x_left_um, x_right_um, y_top_um, depth_um, top_size_um=2.0, ma
         gmsh.option.setNumber("Mesh.MeshSizeFromPoints", 0)
         gmsh.option.setNumber("Mesh.MeshSizeFromCurvature", 0)
         gmsh.option.setNumber("Mesh.MeshSizeExtendFromBoundary", 0)
-        gmsh.option.setNumber("Mesh.Algorithm", 8)
-        gmsh.option.setNumber("Mesh.RecombineAll", 1)
-        gmsh.option.setNumber("Mesh.RecombinationAlgorithm", 2)
-        gmsh.option.setNumber("Mesh.Smoothing", 10)
-        gmsh.model.mesh.generate(2)
-        tags, coords, _ = gmsh.model.mesh.getNodes()
-        et, _e, enodes = gmsh.model.mesh.getElements(2)
-    except Exception as e:
-        if type(e) is not Exception:  # gmsh raises bare Exception; anything else is ours
-            raise
-        raise MeshError(f"gmsh could not mesh the EHM workpiece ({e})") from None
+        tags, coords, quad_tags = _full_quad(gmsh, "the EHM zone")
     finally:
         gmsh.finalize()
-    if list(et) != [3]:
-        raise MeshError(f"gmsh left non-quad elements (types {list(et)}) in the EHM zone")
-    nodes, conn = _compact(tags, coords, enodes[0])
+    nodes, conn = _compact(tags, coords, quad_tags)
     for val, col in ((y0, 1), (yb, 1), (xt[0], 0), (xt[-1], 0)):
         nodes[np.abs(nodes[:, col] - val) < 1e-9 * top_size_um, col] = val
     conn = _ccw(nodes, conn)
@@ -586,7 +592,7 @@ def two_zone_mesh(micro: QuadMesh, ehm_depth_um, top_size_um=None, max_size_um=1
     near = np.abs(ehm.nodes_um[on_top, 0][:, None] - xs[None, :]).argmin(axis=1)
     ehm.nodes_um[on_top, 0] = xs[near]
     if len(np.unique(near)) != len(near) or np.any(quality_areas(ehm) <= 0):
-        raise RuntimeError("the EHM top face could not be nested in the micro-zone bottom: use a coarser top_size_um")
+        raise MeshError("the EHM top face could not be nested in the micro-zone bottom: use a coarser top_size_um")
     n0 = micro.n_nodes
     nodes = np.concatenate([micro.nodes_um, ehm.nodes_um])
     quads = np.concatenate([micro.quads, ehm.quads + n0])
@@ -623,10 +629,6 @@ def _pick_every(chain, nodes, target):
         else:
             pick.append(len(chain) - 1)
     return chain[pick]
-
-
-class MeshError(RuntimeError):
-    """gmsh could not mesh the EHM workpiece around a micro zone (one line, names the cause)."""
 
 
 def _straighten_sides(micro: QuadMesh, lean_below_um: float) -> QuadMesh:
@@ -769,24 +771,10 @@ def workpiece_mesh(micro: QuadMesh, ehm_depth_um, top_size_um=None, max_size_um=
         gmsh.option.setNumber("Mesh.MeshSizeFromPoints", 0)
         gmsh.option.setNumber("Mesh.MeshSizeFromCurvature", 0)
         gmsh.option.setNumber("Mesh.MeshSizeExtendFromBoundary", 0)
-        gmsh.option.setNumber("Mesh.Algorithm", 8)
-        gmsh.option.setNumber("Mesh.RecombineAll", 1)
-        gmsh.option.setNumber("Mesh.RecombinationAlgorithm", 2)
-        gmsh.option.setNumber("Mesh.Smoothing", 10)
-        gmsh.model.mesh.generate(2)
-        tags, coords, _ = gmsh.model.mesh.getNodes()
-        et, _e, enodes = gmsh.model.mesh.getElements(2)
-    except Exception as e:
-        if type(e) is not Exception:  # gmsh raises bare Exception; anything else is ours
-            raise
-        raise MeshError(f"gmsh could not mesh the EHM workpiece ({e})") from None
+        tags, coords, quad_tags = _full_quad(gmsh, "the EHM workpiece")
     finally:
         gmsh.finalize()
-    if len(et) == 1 and et[0] == 3:
-        enodes = [np.concatenate(list(enodes))]
-    if list(et) != [3]:
-        raise MeshError(f"gmsh left non-quad elements (types {list(et)}) in the EHM zone")
-    enodes_xy, conn = _compact(tags, coords, enodes[0])
+    enodes_xy, conn = _compact(tags, coords, quad_tags)
     for val, col in ((0.0, 1), (ybot, 1), (X0, 0), (X1, 0)):
         enodes_xy[np.abs(enodes_xy[:, col] - val) < 1e-9 * top, col] = val
     conn = _ccw(enodes_xy, conn)
