@@ -227,9 +227,13 @@ def result_lines(s: dict) -> list[str]:
     vr_txt = (f"{vr:.2g}" if math.isfinite(vr) else
               f"not defined (no plastic, damage or viscous dissipation {window})" if math.isnan(vr)
               else f"infinite (viscous dissipation but no plastic or damage work {window})")
-    lines.append(f"  quasi-static: {_yes(s.get('quasi_static'))}: KE/IE max {num('ke_over_ie'):.2g} (limit "
-                 f"{KE_IE_MAX:g}; mean {num('ke_over_ie_mean'):.2g}{above}), viscous ratio "
-                 f"{vr_txt} (limit {VISCOUS_MAX:g})")
+    if s.get("quasi_static_samples", 2) < 2:
+        lines.append(f"  quasi-static: not evaluated (the cut ended within the transient, at "
+                     f"{w0:.3g} µm of travel)")
+    else:
+        lines.append(f"  quasi-static: {_yes(s.get('quasi_static'))}: KE/IE max {num('ke_over_ie'):.2g} "
+                     f"(limit {KE_IE_MAX:g}; mean {num('ke_over_ie_mean'):.2g}{above}), viscous ratio "
+                     f"{vr_txt} (limit {VISCOUS_MAX:g})")
     if s.get("surface_measured"):
         lines.append(f"  bouncing back {num('bouncing_back_um'):.2f} µm (mean "
                      f"{num('bouncing_back_mean_um'):.2f} ± {num('bouncing_back_std_um'):.2f} over "

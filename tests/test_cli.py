@@ -195,6 +195,8 @@ def test_result_lines_say_what_the_run_found():
         "(limit 0.05)")
     assert "viscous ratio infinite (viscous dissipation but no plastic or damage work" in result_lines(
         _summary(viscous_ratio=float("inf")))[1]
+    assert result_lines(_summary(quasi_static_samples=1, quasi_static_from_um=11.0))[1] == (
+        "  quasi-static: not evaluated (the cut ended within the transient, at 11 µm of travel)")
     assert lines[2] == ("  bouncing back 0.95 µm (mean 0.80 ± 0.28 over 10 frames), actual depth of "
                         "cut 14.05 µm; recovery converged: yes")
     assert lines[3] == ("  damage depth 28.9 µm below the cutting plane (deleted elements and "

@@ -165,6 +165,7 @@ def force_and_energy_summary(case, scene_obj, hist: dict) -> dict:
         w0 = min(int(np.searchsorted(x_um, fc.window_start_um if fc.n_blocks > 0 else transient)),
                  max(x_um.size - 1, 0))
         out["quasi_static_from_um"] = float(x_um[w0]) if x_um.size else 0.0
+        out["quasi_static_samples"] = int(x_um.size - w0)
         # not the steady window: the travel-weighted mean over the whole cut after the
         # transient, so a cut too short for one p-block (the quickstart) still reports a force
         after = x_um >= transient
