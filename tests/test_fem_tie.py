@@ -35,8 +35,9 @@ def test_two_zone_mesh_grades_to_ten_microns_and_ties_every_bottom_node(theta):
 
 
 # 80, 88, 89.9, 90.1, 92: the sides lean by 2.8, 0.56, 0.03, 0.03, 0.56 µm over the 16 µm
-# depth; below one EHM element (2 µm) gmsh could not mesh the sliver at the ends (a short
-# edge of one segment, "1D mesh cannot be divided by 2") until those sides were straightened.
+# depth. A lean below one EHM element (2 µm) left an end triangle gmsh could not mesh (a short
+# edge of one segment, "1D mesh cannot be divided by 2") until such sides were straightened;
+# 80° keeps its tied end triangles.
 @pytest.mark.parametrize("theta", [0, 10, 30, 45, 80, 88, 89.9, 90, 90.1, 92, 135, 150, 170])
 def test_workpiece_is_a_rectangle_with_the_micro_zone_tied_inside(theta):
     micro = fm.micro_zone_mesh(theta, 50.0, 16.0, 1.0, 0.3)
