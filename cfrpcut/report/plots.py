@@ -126,6 +126,11 @@ def speed_vs_error(path, speed: pd.DataFrame):
             if sel.any():
                 ax.scatter(speed.loc[sel, "run_time_s"], 100 * np.abs(speed.loc[sel, col].astype(float)),
                            marker=marker, color=COLOURS[m], label=f"{m.upper()} {what}")
+                if col == "Fc_error_ref_rel":  # one sweep per θ, joined in order of cost
+                    for _, g in speed[sel].groupby("theta_deg"):
+                        g = g.sort_values("run_time_s")
+                        ax.plot(g["run_time_s"], 100 * np.abs(g[col].astype(float)), color=COLOURS[m],
+                                lw=0.8, alpha=0.5)
                 for _, r in speed[sel].iterrows():
                     ax.annotate(str(r["alias"]), (r["run_time_s"], 100 * abs(float(r[col]))), fontsize=6,
                                 xytext=(3, 3), textcoords="offset points", color="0.3")
