@@ -349,10 +349,11 @@ def _unusable(path: Path, e: Exception, delete: str) -> CheckpointError:
 @contextlib.contextmanager
 def on_signals(gate=None):
     """SIGINT/SIGTERM in the main thread (Python delivers signals there): the first is noted
-    in gate.signum (gate: anything with `signum` and `stepping`, a Checkpointer); while gate.stepping is false it stops the run at once with RunInterrupted
-    (no checkpoint). Such a signal may land inside a compiled function or the JIT compiler,
-    which then raises something else (SystemError, RuntimeError): once a signal has stopped
-    the run, whatever is raised is reported as the interruption. A second signal (while a
+    in gate.signum (gate: anything with `signum` and `stepping`, a Checkpointer); while
+    gate.stepping is false it stops the run at once with RunInterrupted (no checkpoint).
+    Such a signal may land inside a compiled function or the JIT compiler, which then raises
+    something else (SystemError, RuntimeError): once a signal has stopped the run, whatever
+    is raised is reported as the interruption. A second signal (while a
     checkpoint is written) is ignored. Old handlers are restored. Without a gate (the work
     before a Checkpointer exists: scene, mesh, stale output) every signal stops at once."""
     gate = types.SimpleNamespace(signum=None, stepping=False) if gate is None else gate

@@ -197,6 +197,24 @@ def test_force_table_equals_known_means(campaign):
     np.testing.assert_allclose(fc_h5, csv["Fc_mean_N_per_mm"], rtol=1e-9)
 
 
+def test_a_cut_ending_in_the_transient_has_no_quasi_static_verdict(tmp_path):
+    """/summary says the flags' window held one sample (quasi_static_samples = 1): the report
+    gives no verdict (None, not False) and says why; with two samples the flags stand."""
+    from cfrpcut.report.build import analyse_result
+    from cfrpcut.results.hdf5 import read_result
+    case = _case("fem", 0.0, name="short")
+    hist = _history(build_scene(case), 0.05, 0.03)
+    flags = {"ke_over_ie": 0.4, "viscous_ratio": 1.0, "ke_ok": False, "viscous_ok": False,
+             "quasi_static": False}
+    for n, verdict in ((1, None), (2, False)):
+        d = tmp_path / f"n{n}"
+        d.mkdir()
+        row, _ = analyse_result(read_result(_write_case(d, case, hist, summary={
+            **flags, "quasi_static_samples": n})))
+        assert row["quasi_static"] is verdict and row["ke_ok"] is verdict
+        assert ("cut ended within the transient" in (row["notes"] or "")) == (n == 1)
+
+
 def test_surface_damage_chip_from_frames(campaign):
     _, out = campaign
     r = _row(out.forces, "theta-0_sph")

@@ -258,6 +258,10 @@ def analyse_result(res, alias: str | None = None, status: dict | None = None) ->
             notes.append(f"quasi-static flags not evaluated: {' '.join(str(e).split())}")
     for k in qs_keys:
         row[k] = _flag(s.get(k)) if k in ("ke_ok", "viscous_ok", "quasi_static") else _f(s.get(k))
+    if s.get("quasi_static_samples", 2) < 2:  # the cut ended within the transient: no verdict
+        for k in ("ke_ok", "viscous_ok", "quasi_static"):
+            row[k] = None
+        notes.append("quasi-static flags not evaluated: the cut ended within the transient")
     if not np.isfinite(row["energy_balance_error"]):
         row["energy_balance_error"] = _f(s.get("energy_residual_ratio"))
 
