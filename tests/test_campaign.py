@@ -238,13 +238,15 @@ def test_shipped_campaigns_validate():
         m, t = c.case.method.kind, int(c.case.workpiece.fibre_orientation_deg)
         own = load_case(ROOT / "configs" / f"{m}-2d-{t}deg.yaml").physics_dict()
         assert {**c.case.physics_dict(), "name": own["name"]} == own, c.alias
-    # the resolution study's 1 µm cases are the shipped FEM configs
-    res = [c for c in load_campaign(ROOT / "campaigns" / "fem-resolution.yaml").cases
-           if c.case.method.seed_um == 1.0]
-    assert len(res) == 2
-    for c in res:
-        own = load_case(ROOT / "configs" / f"fem-2d-{int(c.case.workpiece.fibre_orientation_deg)}deg.yaml")
-        assert {**c.case.physics_dict(), "name": own.name} == own.physics_dict(), c.alias
+    # the resolution studies' 1 µm cases are the shipped FEM and SPH configs
+    for m, size in (("fem", "seed_um"), ("sph", "spacing_um")):
+        res = [c for c in load_campaign(ROOT / "campaigns" / f"{m}-resolution.yaml").cases
+               if getattr(c.case.method, size) == 1.0]
+        assert len(res) == 2, m
+        for c in res:
+            t = int(c.case.workpiece.fibre_orientation_deg)
+            own = load_case(ROOT / "configs" / f"{m}-2d-{t}deg.yaml")
+            assert {**c.case.physics_dict(), "name": own.name} == own.physics_dict(), c.alias
     sens = load_campaign(ROOT / "campaigns" / "sensitivity-2d.yaml")
     ult = {c.alias: c.case.materials.matrix.ultimate_MPa for c in sens.cases}
     # ±20 % of the 120 MPa ultimate stress of the default curve

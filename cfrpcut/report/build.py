@@ -490,6 +490,9 @@ def build_report(campaign_dir, measured=None, out=None, plots: bool = True, echo
         sens = tables.sensitivity_table(forces)
         if len(sens):
             files.append(tables.write_csv(sens, work / "sensitivity.csv"))
+        order = tables.resolution_order_table(forces)
+        if len(order):
+            files.append(tables.write_csv(order, work / "resolution_order.csv"))
         skipped = pd.DataFrame(not_done + broken, columns=["alias", "dir", "state", "file", "reason"])
         files.append(tables.write_csv(skipped, work / "cases_not_analysed.csv"))
         figs: dict[str, Any] = {}
@@ -506,7 +509,7 @@ def build_report(campaign_dir, measured=None, out=None, plots: bool = True, echo
                 figs = rp.all_plots(work, forces, extras, speed, meas)
                 files += [p for v in figs.values() for p in (v if isinstance(v, list) else [v]) if p is not None]
         md = render_markdown(root, forces, comparison, claims, speed, merr, not_done, broken, figs, work,
-                             sens, camp_note)
+                             sens, camp_note, order)
         (work / "report.md").write_text(md, encoding="utf-8")
         files.append(work / "report.md")
         files = _move_into(work, out_dir, files)
@@ -537,11 +540,11 @@ def _move_into(work: Path, out_dir: Path, files: list[Path]) -> list[Path]:
 
 
 # tables written only in some runs of the report
-_OPTIONAL_TABLES = ("measured_error.csv", "sensitivity.csv")
+_OPTIONAL_TABLES = ("measured_error.csv", "sensitivity.csv", "resolution_order.csv")
 
 
 def render_markdown(root, forces, comparison, claims, speed, merr, not_done, broken, figs, out_dir,
-                    sens=None, camp_note=None) -> str:
+                    sens=None, camp_note=None, order=None) -> str:
     md = tables.markdown_table
 
     def rel(p):
@@ -593,6 +596,14 @@ def render_markdown(root, forces, comparison, claims, speed, merr, not_done, bro
                      "Ft_error_ref_rel", "Fc_error_measured_rel", "Ft_error_measured_rel"]), ""]
     if figs.get("speed_vs_error"):
         L += [f"![speed against error]({rel(figs['speed_vs_error'])})", ""]
+    if order is not None and len(order):
+        L += ["### Resolution order", "",
+              "From the three finest resolutions of each sweep (Celik et al. 2008): order, Richardson "
+              "value and GCI only where the differences shrink monotonically and stand out of twice "
+              "their standard errors (`resolution_order.csv`).", "",
+              md(order, ["method", "dimension", "theta_deg", "component", "h1_um", "h2_um", "h3_um",
+                         "value1_N_per_mm", "value2_N_per_mm", "value3_N_per_mm", "kind", "order",
+                         "extrapolated_N_per_mm", "gci_fine"]), ""]
     hist, snaps = figs.get("histories") or [], figs.get("snapshots") or []
     if hist or snaps:
         L += ["## Per case", ""]

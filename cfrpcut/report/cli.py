@@ -30,7 +30,8 @@ def report(
 
     Forces per case, FEM vs SPH, the paper's claims, speed against error:
     forces.csv, forces.h5, comparison.csv, paper_claims.csv, speed_vs_error.csv,
-    measured_error.csv (with --measured), cases_not_analysed.csv, plots/*.png.
+    measured_error.csv (with --measured), resolution_order.csv (a sweep of three or
+    more resolutions), cases_not_analysed.csv, plots/*.png.
 
     A broken result file is listed with its reason and skipped; failed or
     pending cases are listed. Exit 0 when the report was written, 2 on a user

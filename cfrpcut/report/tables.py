@@ -14,6 +14,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from cfrpcut.analysis.convergence import observed_order
+
 # issue 7: the FEM/SPH ratio is reported only where the FEM value exceeds 5 % of the SPH
 # value (a near-zero FEM force, e.g. lost contact after element deletion, makes it meaningless)
 RATIO_MIN_FRACTION = 0.05
@@ -276,6 +278,34 @@ def speed_vs_error_table(forces: pd.DataFrame, measured: pd.DataFrame | None = N
             row[f"{comp}_error_measured_rel"] = (rel_error(ours, float(m[f"{comp}_N_per_mm"]))
                                                  if m is not None else float("nan"))
         rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def resolution_order_table(forces: pd.DataFrame) -> pd.DataFrame:
+    """Observed order of convergence of Fc and Ft (analysis/convergence.py) from the three
+    finest resolutions of every group of cases with the same method, dimension, θ and scaled
+    speed and at least three different resolutions. A group where two cases share a
+    resolution (a sensitivity study) is left out: which of them to take would be arbitrary."""
+    rows = []
+    if not len(forces):
+        return pd.DataFrame(rows)
+    ok = forces[np.isfinite(forces["resolution_um"])]
+    for (method, dim, theta, speed), g in ok.groupby(
+            ["method", "dimension", "theta_deg", "scaled_speed_m_per_s"], sort=True, dropna=False):
+        if g["resolution_um"].nunique() < 3 or g["resolution_um"].duplicated().any():
+            continue
+        three = g.sort_values("resolution_um", kind="stable").head(3)
+        for comp in ("Fc", "Ft"):
+            o = observed_order(three["resolution_um"].tolist(), three[f"{comp}_mean_N_per_mm"].tolist(),
+                               three[f"{comp}_sem_N_per_mm"].fillna(0.0).tolist())
+            rows.append({"method": method, "dimension": dim, "theta_deg": theta,
+                         "scaled_speed_m_per_s": speed, "component": comp,
+                         "aliases": " ".join(three["alias"]),
+                         **{f"h{i}_um": o["h"][i - 1] for i in (1, 2, 3)},
+                         **{f"value{i}_N_per_mm": o["f"][i - 1] for i in (1, 2, 3)},
+                         "convergence_ratio": o["R"], "order": o["p"],
+                         "extrapolated_N_per_mm": o["f_ext"], "gci_fine": o["gci_fine"],
+                         "kind": o["kind"]})
     return pd.DataFrame(rows)
 
 
