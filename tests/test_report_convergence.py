@@ -38,6 +38,7 @@ def test_oscillating_diverging_noisy_and_flat_results_get_no_order():
     assert n["kind"] == "within noise" and math.isnan(n["p"])
     assert observed_order([1, 1.5, 2], [1.0, 1.1, 1.5], sem=[0.01, 0.01, 0.01])["kind"] == "monotone"
     assert observed_order([1, 2, 3], [4.0, 4.0, 4.0])["kind"] == "no change"
+    assert observed_order([1, 2, 3], [4.0, math.nan, 4.5])["kind"] == "missing"  # an unsteady case
     with pytest.raises(ValueError):
         observed_order([1, 1, 2], [1.0, 1.1, 1.2])
 

@@ -36,7 +36,7 @@ def observed_order(h, f, sem=None, *, tol: float = 1e-13) -> dict:
 
     kind: "monotone" (p and the rest given), "oscillatory" (R < 0), "divergent" (no positive
     p), "within noise" (|e21| or |e32| below NOISE_SIGMAS standard errors of the difference),
-    "no change" (e21 = e32 = 0)."""
+    "no change" (e21 = e32 = 0), "missing" (a value is NaN)."""
     if len(h) != 3 or len(f) != 3 or len(set(h)) != 3:
         raise ValueError("observed_order needs three results at three different resolutions")
     order = sorted(range(3), key=lambda i: h[i])
@@ -47,6 +47,9 @@ def observed_order(h, f, sem=None, *, tol: float = 1e-13) -> dict:
     r21, r32 = h2 / h1, h3 / h2
     out = {"h": (h1, h2, h3), "f": (f1, f2, f3), "R": math.nan, "p": math.nan,
            "f_ext": math.nan, "gci_fine": math.nan, "kind": ""}
+    if not all(math.isfinite(v) for v in (f1, f2, f3)):
+        out["kind"] = "missing"  # a case without a steady mean (NaN): nothing to order
+        return out
     if e21 == 0.0 and e32 == 0.0:
         out.update(kind="no change", f_ext=f1, gci_fine=0.0)
         return out
