@@ -493,7 +493,6 @@ def _dcb(X, quads, b0, gamma0, k_hg, c_hgv, alive, ptr, ie, ic, cn, cptr, cie, c
     return out[:j]
 
 
-@pytest.mark.slow
 def test_dcb_fracture_energy_from_the_structure_matches_gc():
     # DCB with elastic arms (E = 100 GPa, ν = 0.3, Saint Venant–Kirchhoff: objective under the
     # arms' rotation), each arm 5 µm thick, 60 µm long, pre-crack 12 µm, 1 µm elements, the

@@ -82,6 +82,8 @@ def test_small_and_runs_to_the_end_without_nan(cut):
 
 def test_penetration_below_half_a_seed(cut):
     theta, model, h = cut
+    # the bound, half a seed (the engine's health limit too, pen_limit_m of
+    # method.engine_config, which checks it per health block; here every history sample)
     assert np.max(h["max_penetration_m"]) < 0.5 * SEED_UM * 1e-6
 
 

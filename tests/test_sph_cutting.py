@@ -101,10 +101,11 @@ def test_energy_residual_below_5_percent_of_tool_work(cut):
     _, _, h, _ = cut
     w = h["external_tool_J"][-1] - h["external_tool_J"][0]
     assert w > 0.0
-    ratio = abs(h["residual_J"][-1]) / w
-    print(f"energy residual / tool work = {ratio:.2e}")
+    ratio = np.max(np.abs(h["residual_J"] - h["residual_J"][0])) / w
+    print(f"|energy residual|max / tool work = {ratio:.2e}")
     # velocity Verlet with the force parts' work integrated over the same step closes the
-    # balance to O(dt²) (equations.term_work_rates); 5 % is the issue's bound
+    # balance to O(dt²) (equations.term_work_rates); 5 % is the issue's bound, held over the
+    # whole history (a residual that swings back by the end would pass a last-sample test)
     assert ratio < 0.05
 
 @pytest.mark.skipif(not TWO_THREADS, reason="needs 2 Numba threads")
