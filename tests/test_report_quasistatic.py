@@ -88,3 +88,12 @@ def test_si_names_and_helpers():
     assert viscous_ratio([0.0, 1.0], [0.0, 0.0]) == float("inf")
     with pytest.raises(KeyError):
         quasi_static({"kinetic_J": np.ones(3)})
+
+
+def test_a_nan_energy_sample_fails_the_ke_flag():
+    # a NaN internal (or kinetic) energy in the window must not drop out of KE/IE: the max is
+    # NaN and the flag fails (a broken history cannot pass as quasi-static)
+    kmax, kmean = ke_over_ie([0.5, 0.01], [np.nan, 1.0])
+    assert np.isnan(kmax) and np.isnan(kmean)
+    assert np.isnan(ke_over_ie([np.nan, 0.01], [1.0, 1.0])[0])
+    assert ke_over_ie([0.0, 0.01], [0.0, 1.0]) == (0.01, 0.01)  # IE = 0 (before contact) is skipped

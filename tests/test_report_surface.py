@@ -161,6 +161,25 @@ def test_window_moves_back_when_bouncing_back_exceeds_expected():
     assert not m2.valid
 
 
+def sloped(slope):
+    """Machined surface rising away from the edge: y = TOOL_Y + 0.5 + slope (TOOL_X − x)."""
+    cols = [block(x, x + S, TOOL_Y + 0.5 + slope * (TOOL_X - x)) for x in np.arange(0.0, TOOL_X, S)]
+    return np.vstack(cols + [block(TOOL_X, 120.0, TOP)])
+
+
+@pytest.mark.parametrize("slope, settles", [(0.05, True), (0.2, False)])
+def test_window_is_a_flank_contact_length_behind_the_edge_or_not_valid(slope, settles):
+    # bb = 0.5 + slope (L_f(bb) + W/2) with L_f = bb / tan γ: the re-placements converge while
+    # slope < tan γ = 0.176 and run away above it (the window would chase the surface forever)
+    pos = sloped(slope)
+    m = measure_sph(pos, S, bottom_anchor(pos, 0.75), tool_x_um=TOOL_X, tool_y_um=TOOL_Y, top_um=TOP,
+                    clearance_deg=GAMMA, expected_bouncing_back_um=0.5)
+    assert m.valid == settles
+    if settles:  # its end lies a flank contact length of its own bouncing back behind, ± one bin
+        bin_um = 2.0 * S
+        assert m.window_um[1] <= TOOL_X - flank_contact_length_um(m.bouncing_back_um, GAMMA) + bin_um
+
+
 def frames_recovering(travel):
     """Mean surface per frame for a surface relaxing as A·exp(−x/λ) toward its final height."""
     a, lam = 2.0, 5.0
@@ -200,6 +219,11 @@ def test_converged_needs_the_whole_travel_and_ignores_invalid_frames():
     assert not recovery_converged(t, s)
     s = np.zeros(t.size)
     s[5] = 0.25  # a jump of 0.25 µm inside the last 10 µm
+    assert not recovery_converged(t, s)
+    t = np.arange(0.0, 20.0, 1.0)
+    s = np.zeros(t.size)
+    assert recovery_converged(t, s)
+    s[-3:] = np.nan  # the last frames unmeasured: the last 10 µm of the run were not seen
     assert not recovery_converged(t, s)
 
 

@@ -95,11 +95,12 @@ class QuasiStatic:
 
 
 def _ke_ie_samples(kinetic, internal, select):
-    """KE/IE of the selected samples with IE > 0 (maybe empty)."""
+    """KE/IE of the selected samples with IE > 0 (maybe empty); a selected sample with a NaN
+    KE or IE gives NaN (so the max and the flag cannot pass on a broken history)."""
     ke = np.asarray(kinetic, dtype=np.float64)
     ie = np.asarray(internal, dtype=np.float64)
     sel = np.ones(ke.size, bool) if select is None else np.asarray(select, bool)
-    sel = sel & (ie > 0.0)
+    sel = sel & ((ie > 0.0) | np.isnan(ie) | np.isnan(ke))
     return ke[sel] / ie[sel]
 
 

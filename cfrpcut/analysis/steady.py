@@ -120,7 +120,10 @@ def block_means(x_um, f, edges_um) -> np.ndarray:
     """Mean of the piecewise-linear interpolant of f over each [edges[i], edges[i+1]] (µm)."""
     x, y = _check(x_um, f)
     e = np.asarray(edges_um, dtype=np.float64)
-    if e[0] < x[0] - 1e-9 or e[-1] > x[-1] + 1e-9:
+    # the slack of steady_window_um's block count (1e-9 of the span), so that a window it
+    # lets fit exactly is accepted here
+    tol = 1e-9 * max(1.0, float(x[-1] - x[0]))
+    if e[0] < x[0] - tol or e[-1] > x[-1] + tol:
         raise ValueError(f"block edges [{e[0]:g}, {e[-1]:g}] µm outside the samples [{x[0]:g}, {x[-1]:g}] µm")
     c = _cumulative(x, y)
     integ = _integrals_to(x, y, c, e)

@@ -28,6 +28,7 @@ surface, +y out of it; frames store metres: multiply `position_m` by 1e6).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -39,6 +40,11 @@ LINK_FACTOR = 1.5  # SPH link distance in spacings (see module docstring)
 BIN_FACTOR = 2.0  # SPH x-bin width in spacings: ~2 particles per spacing of height per bin
 RECOVERY_TRAVEL_UM = 10.0  # DESIGN.md: change over the last 10 µm of travel ...
 RECOVERY_TOL_UM = 0.2  # ... below 0.2 µm
+# the window is moved back until it is a flank contact length (for the bouncing back it
+# measures) behind the edge, to within one bin; a flat surface needs no move, one that rises
+# away from the edge a few (the bouncing back converges geometrically while the surface's
+# slope is under tan γ), one rising faster never settles and is not valid
+MAX_REPLACEMENTS = 3
 #: SPH damage state is a 0/1 flag per particle (matrix: damaged, fibre: failed) and FEM
 #: frames carry the cohesive SDEG per interface node: a node counts as damaged above one
 #: half, which also reads a continuous D ∈ [0, 1] as "half failed"
@@ -318,19 +324,23 @@ def measure_surface(pos_um, bulk, *, tool_x_um: float, tool_y_um: float, top_um:
 
     tool_x_um, tool_y_um: the tool's lowest point (reference point of the tool profile);
     top_um: the workpiece's original top surface; the window ends
-    flank_contact_length_um(max(expected, measured bb), γ) behind the edge (at most three
-    re-placements; the expected value is the edge radius by default in the callers).
+    flank_contact_length_um(max(expected, measured bb), γ) behind the edge (the expected value
+    is the edge radius by default in the callers). Up to MAX_REPLACEMENTS re-placements; a
+    window that is then still closer to the edge than its own bouncing back asks (by more
+    than one bin) is not valid.
     """
     bb_used = max(float(expected_bouncing_back_um), 0.0)
-    m = None
-    for _ in range(3):
+    for k in range(MAX_REPLACEMENTS + 1):
         win = measuring_window_um(tool_x_um, flank_contact_length_um(bb_used, clearance_deg), window_um)
         _, ys = surface_profile(pos_um, bulk, win[0], win[1], bin_um, offset_um, max_gap_um, uncut)
         ok = np.isfinite(ys)
-        valid = bool(ok.any()) and (x_min_um is None or win[0] >= x_min_um)
         mean = float(np.mean(ys[ok])) if ok.any() else float("nan")
+        # closer to the edge than this bouncing back's flank contact length by more than one
+        # bin (the profile's resolution in x): bb above the one used by bin · tan γ
+        too_close = mean - tool_y_um > bb_used + bin_um * math.tan(math.radians(clearance_deg))
+        valid = bool(ok.any()) and (x_min_um is None or win[0] >= x_min_um) and not too_close
         m = SurfaceMeasure(mean, mean - tool_y_um, top_um - mean, win, int(ok.sum()), valid)
-        if not (m.bouncing_back_um > bb_used + 1e-9):
+        if not too_close:
             break
         bb_used = m.bouncing_back_um
     return m
@@ -378,14 +388,15 @@ def recovery_converged(tool_travel_um, mean_surface_um, travel_um: float = RECOV
     """DESIGN.md: the window's mean y_surface changed by < tol (0.2 µm) over the last 10 µm.
 
     tool_travel_um, mean_surface_um: one value per frame in the order of the run (NaN for
-    frames without a valid measurement). False unless the valid frames span the whole
+    frames without a valid measurement). False unless the last frame holds a measurement
+    (otherwise the last 10 µm were not measured), the valid frames span the whole
     `travel_um` (a first valid frame at or before last − travel) and max − min over the
     frames within the last `travel_um` is below `tol_um`.
     """
     t = np.asarray(tool_travel_um, dtype=np.float64)
     s = np.asarray(mean_surface_um, dtype=np.float64)
     ok = np.isfinite(s) & np.isfinite(t)
-    if ok.sum() < 2:
+    if ok.sum() < 2 or not ok[-1]:
         return False
     t, s = t[ok], s[ok]
     last = t[-1]
