@@ -97,3 +97,4 @@ def test_a_nan_energy_sample_fails_the_ke_flag():
     assert np.isnan(kmax) and np.isnan(kmean)
     assert np.isnan(ke_over_ie([np.nan, 0.01], [1.0, 1.0])[0])
     assert ke_over_ie([0.0, 0.01], [0.0, 1.0]) == (0.01, 0.01)  # IE = 0 (before contact) is skipped
+    assert np.isnan(ke_over_ie_share_above([0.5, 0.01], [np.nan, 1.0]))

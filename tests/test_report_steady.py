@@ -131,10 +131,10 @@ def test_rejects_bad_input():
 
 
 def test_a_window_that_fits_to_rounding_is_analysed():
-    # two blocks that fit to 5e-10 of a block: steady_window_um counts them (its 1e-9 slack),
-    # so block_means must accept the window's start a hair before the first sample
+    # two blocks short by 5e-10 of a block: steady_window_um counts them (its slack is 1e-9
+    # of a block), so block_means must accept the window's start a hair before the first sample
     p = 30.0
-    x = np.linspace(0.0, 2 * p * (1 - 5e-10), 601)
+    x = np.linspace(0.0, 2 * p * (1 - 2.5e-10), 601)
     start, end, n = steady_window_um(x, p, 0.0)
     assert n == 2 and start < x[0]
     st = steady_stats(x, np.full(x.size, 3.0), p, 0.0)

@@ -13,8 +13,8 @@ K and G of `matrix_props`), so a slip in a kernel or in the SPH pipeline shows u
 (c) pre-stressed fibre under a prescribed rigid rotation of 90°: stress rotated within 1e-6,
     then a stretch along the rotated fibre axis answers with C11;
 (d) elastic matrix plate, perturbed by 1 % of the spacing, in 2 % tension for 5000 steps:
-    pairs ≥ 0.5 spacing and the stress uniform within 2 % with the control on, the
-    instability with it off.
+    pairs ≥ 0.5 spacing and the stress uniform within 2 % (cross-sections and rms; single
+    particles within 5 %) with the control on, the instability with it off.
 """
 
 from pathlib import Path
@@ -391,8 +391,10 @@ def plate_in_tension(case, control, strain=0.02, hold_steps=5000, nx=40, ny=12, 
 
 def test_plate_in_tension_stable_with_the_shipped_control(case):
     r = plate_in_tension(case, control=True)
+    # the strain reached: the end layers are driven to exactly 2 %; the interior's, from its
+    # layers 6 and 33, follows within 1 % unless the plate slipped or necked (measured 0.0200)
     assert r["steps"] - r["n_ramp"] == 5000 and abs(r["exx"] / 0.02 - 1.0) < 0.01
-    assert r["min_pair"] >= 0.5                          # measured 0.969: no pairing
+    assert r["min_pair"] >= 0.5  # the issue's bound; measured 0.969 (0.58 with the control off)
     # uniaxial stress: σ_xx = E/(1 − ν²) ln(1 + ε) (the kernel's rate form integrates a stretch
     # of fixed axes to the logarithmic strain; ln 1.02 is 1 % under 0.02, so a small-strain
     # closed form would be off by that). 2 %: the hourglass control stiffens by ≤ 1.3 % (the

@@ -34,11 +34,16 @@ def observed_order(h, f, sem=None, *, tol: float = 1e-13) -> dict:
     """Order p, Richardson value, GCI and the kind of convergence of three results f at the
     resolutions h (any order; the three must differ). `sem`: their standard errors (or None).
 
-    kind: "monotone" (p and the rest given), "oscillatory" (R < 0), "divergent" (no positive
-    p), "within noise" (|e21| or |e32| below NOISE_SIGMAS standard errors of the difference),
-    "no change" (e21 = e32 = 0), "missing" (a value is NaN)."""
+    kind, checked in this order: "missing" (a value is NaN), "no change" (e21 = e32 = 0),
+    "noise unknown" (a standard error given as NaN, e.g. a window of one block), "within
+    noise" (|e21| or |e32| at most NOISE_SIGMAS standard errors of that difference),
+    "oscillatory" (e21, e32 of opposite signs), "divergent" (no positive p: the differences
+    do not shrink), "order above 20" (they shrink faster than any order up to P_MAX),
+    "monotone" (p, f_ext and the GCI given)."""
     if len(h) != 3 or len(f) != 3 or len(set(h)) != 3:
         raise ValueError("observed_order needs three results at three different resolutions")
+    if not all(math.isfinite(float(v)) and float(v) > 0.0 for v in h):
+        raise ValueError(f"observed_order: resolutions must be finite and positive, got {tuple(h)}")
     order = sorted(range(3), key=lambda i: h[i])
     h1, h2, h3 = (float(h[i]) for i in order)
     f1, f2, f3 = (float(f[i]) for i in order)
@@ -53,12 +58,14 @@ def observed_order(h, f, sem=None, *, tol: float = 1e-13) -> dict:
     if e21 == 0.0 and e32 == 0.0:
         out.update(kind="no change", f_ext=f1, gci_fine=0.0)
         return out
+    out["R"] = e21 / e32 if e32 else math.nan
+    if not all(math.isfinite(v) for v in (s1, s2, s3)):
+        out["kind"] = "noise unknown"  # no standard error to judge the differences by
+        return out
     if (abs(e21) <= NOISE_SIGMAS * math.hypot(s1, s2)
             or abs(e32) <= NOISE_SIGMAS * math.hypot(s2, s3)):  # a zero difference included
-        out["R"] = e21 / e32 if e32 else math.nan
         out["kind"] = "within noise"
         return out
-    out["R"] = e21 / e32 if e32 else math.inf
     if e21 * e32 < 0:
         out["kind"] = "oscillatory"
         return out
@@ -71,8 +78,11 @@ def observed_order(h, f, sem=None, *, tol: float = 1e-13) -> dict:
         return q * math.log(r21) + math.log((r32 ** q - 1.0) / (r21 ** q - 1.0)) - target
 
     lo, hi = P_MIN, P_MAX
-    if not (model(lo) < 0.0 < model(hi)):
-        out["kind"] = "divergent"  # no order in (P_MIN, P_MAX): the differences do not shrink
+    if not model(lo) < 0.0:
+        out["kind"] = "divergent"  # no positive order: the differences do not shrink
+        return out
+    if not model(hi) > 0.0:
+        out["kind"] = "order above 20"  # e21 ≪ e32: no order worth extrapolating with
         return out
     for _ in range(200):
         mid = 0.5 * (lo + hi)

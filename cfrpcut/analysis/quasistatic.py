@@ -105,7 +105,8 @@ def _ke_ie_samples(kinetic, internal, select):
 
 
 def ke_over_ie(kinetic, internal, select=None) -> tuple[float, float]:
-    """(max, mean) of KE/IE over the selected samples with IE > 0; (inf, inf) if none."""
+    """(max, mean) of KE/IE over the selected samples with IE > 0 (NaN if one of them is
+    NaN); (inf, inf) if none."""
     r = _ke_ie_samples(kinetic, internal, select)
     if r.size == 0:
         return float("inf"), float("inf")
@@ -113,9 +114,10 @@ def ke_over_ie(kinetic, internal, select=None) -> tuple[float, float]:
 
 
 def ke_over_ie_share_above(kinetic, internal, select=None, limit: float = KE_IE_MAX) -> float:
-    """Fraction of the selected samples with IE > 0 whose KE/IE exceeds `limit`; nan if none."""
+    """Fraction of the selected samples with IE > 0 whose KE/IE exceeds `limit`; NaN if none
+    or if one of them is NaN."""
     r = _ke_ie_samples(kinetic, internal, select)
-    return float(np.mean(r > limit)) if r.size else float("nan")
+    return float(np.mean(r > limit)) if r.size and not np.isnan(r).any() else float("nan")
 
 
 def viscous_ratio(viscous, plastic, damage=None, bulk_viscous=None, start: int = 0) -> float:

@@ -120,8 +120,8 @@ def block_means(x_um, f, edges_um) -> np.ndarray:
     """Mean of the piecewise-linear interpolant of f over each [edges[i], edges[i+1]] (µm)."""
     x, y = _check(x_um, f)
     e = np.asarray(edges_um, dtype=np.float64)
-    # the slack of steady_window_um's block count (1e-9 of the span), so that a window it
-    # lets fit exactly is accepted here
+    # steady_window_um lets a window fit with 1e-9 of a block to spare, which is at most 1e-9
+    # of the span: accept its edges here to that slack
     tol = 1e-9 * max(1.0, float(x[-1] - x[0]))
     if e[0] < x[0] - tol or e[-1] > x[-1] + tol:
         raise ValueError(f"block edges [{e[0]:g}, {e[-1]:g}] µm outside the samples [{x[0]:g}, {x[-1]:g}] µm")

@@ -40,10 +40,8 @@ LINK_FACTOR = 1.5  # SPH link distance in spacings (see module docstring)
 BIN_FACTOR = 2.0  # SPH x-bin width in spacings: ~2 particles per spacing of height per bin
 RECOVERY_TRAVEL_UM = 10.0  # DESIGN.md: change over the last 10 µm of travel ...
 RECOVERY_TOL_UM = 0.2  # ... below 0.2 µm
-# the window is moved back until it is a flank contact length (for the bouncing back it
-# measures) behind the edge, to within one bin; a flat surface needs no move, one that rises
-# away from the edge a few (the bouncing back converges geometrically while the surface's
-# slope is under tan γ), one rising faster never settles and is not valid
+# measure_surface's moves of the window (the bouncing back converges geometrically on a
+# surface rising away from the edge less steeply than tan γ; a steeper one never settles)
 MAX_REPLACEMENTS = 3
 #: SPH damage state is a 0/1 flag per particle (matrix: damaged, fibre: failed) and FEM
 #: frames carry the cohesive SDEG per interface node: a node counts as damaged above one

@@ -601,7 +601,8 @@ def render_markdown(root, forces, comparison, claims, speed, merr, not_done, bro
               "From the three finest resolutions of each sweep (Celik et al. 2008): order, Richardson "
               "value and GCI only where the differences shrink monotonically and stand out of twice "
               "their standard errors (`resolution_order.csv`).", "",
-              md(order, ["method", "dimension", "theta_deg", "component", "h1_um", "h2_um", "h3_um",
+              md(order, ["method", "dimension", "theta_deg", "scaled_speed_m_per_s", "component",
+                         "h1_um", "h2_um", "h3_um",
                          "value1_N_per_mm", "value2_N_per_mm", "value3_N_per_mm", "kind", "order",
                          "extrapolated_N_per_mm", "gci_fine"]), ""]
     hist, snaps = figs.get("histories") or [], figs.get("snapshots") or []

@@ -297,7 +297,7 @@ def resolution_order_table(forces: pd.DataFrame) -> pd.DataFrame:
         three = g.sort_values("resolution_um", kind="stable").head(3)
         for comp in ("Fc", "Ft"):
             o = observed_order(three["resolution_um"].tolist(), three[f"{comp}_mean_N_per_mm"].tolist(),
-                               three[f"{comp}_sem_N_per_mm"].fillna(0.0).tolist())
+                               three[f"{comp}_sem_N_per_mm"].tolist())  # NaN: noise unknown
             rows.append({"method": method, "dimension": dim, "theta_deg": theta,
                          "scaled_speed_m_per_s": speed, "component": comp,
                          "aliases": " ".join(three["alias"]),
