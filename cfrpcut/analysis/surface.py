@@ -328,7 +328,7 @@ def measure_surface(pos_um, bulk, *, tool_x_um: float, tool_y_um: float, top_um:
     than one bin) is not valid.
     """
     bb_used = max(float(expected_bouncing_back_um), 0.0)
-    for k in range(MAX_REPLACEMENTS + 1):
+    for _ in range(MAX_REPLACEMENTS + 1):
         win = measuring_window_um(tool_x_um, flank_contact_length_um(bb_used, clearance_deg), window_um)
         _, ys = surface_profile(pos_um, bulk, win[0], win[1], bin_um, offset_um, max_gap_um, uncut)
         ok = np.isfinite(ys)
