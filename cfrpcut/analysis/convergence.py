@@ -3,16 +3,17 @@
 The three-grid procedure of Roache's grid convergence index as Celik et al. (2008, J. Fluids
 Eng. 130, 078001) state it for grids of unequal refinement ratios. With h1 < h2 < h3 and the
 results f1, f2, f3, the differences e21 = f2 - f1 and e32 = f3 - f2 and the ratios
-r21 = h2/h1, r32 = h3/h2:
+r21 = h2/h1, r32 = h3/h2, the order p is the root of what a power law f0 + C h^p gives,
 
-    R = e21 / e32                                              (convergence ratio)
-    p = |ln|e32/e21| + q(p)| / ln r21,  q(p) = ln((r21^p - s) / (r32^p - s)),  s = sign(e32/e21)
+    ln(e32/e21) = p ln r21 + ln((r32^p - 1) / (r21^p - 1)),    (Celik's Eqs. with s = 1)
     f_ext = (r21^p f1 - f2) / (r21^p - 1)                      (Richardson extrapolation)
     GCI = 1.25 |(f1 - f2) / f1| / (r21^p - 1)                  (the fine result's band)
 
-p, f_ext and the GCI mean something only for monotone convergence (s = 1 and a positive p;
-the absolute value is then dropped, so that a diverging set gets no order) and when the
-differences stand out of the results' noise; otherwise they are NaN and `kind` says why.
+The right side rises with p (its slope is >= 0) from ln(ln r32 / ln r21) at p -> 0, so the
+root is bisected. Unequal ratios allow |e21| > |e32| with p > 0: the sign of the root, not
+R = e21/e32, decides. Celik's absolute value is dropped, so a diverging set gets no order.
+p, f_ext and the GCI are given only for differences of one sign that stand out of the
+results' noise; otherwise they are NaN and `kind` says why.
 Pure functions, no I/O.
 """
 
@@ -69,10 +70,7 @@ def observed_order(h, f, sem=None, *, tol: float = 1e-13) -> dict:
     if e21 * e32 < 0:
         out["kind"] = "oscillatory"
         return out
-    # s = 1: the power law's ln(e32/e21) = p ln r21 + ln((r32^p - 1) / (r21^p - 1)) rises with
-    # p (its slope is >= 0) from ln(ln r32 / ln r21) at p -> 0; its root in (P_MIN, P_MAX), by bisection, is the
-    # order. Unequal ratios allow |e21| > |e32| with p > 0, so only a positive root decides.
-    target = math.log(e32 / e21)
+    target = math.log(e32 / e21)  # one sign: the root of the module docstring's equation
 
     def model(q):
         return q * math.log(r21) + math.log((r32 ** q - 1.0) / (r21 ** q - 1.0)) - target
