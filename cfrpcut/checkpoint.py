@@ -33,6 +33,7 @@ import json
 import os
 import shutil
 import signal
+import sys
 import threading
 import time
 import types
@@ -245,6 +246,8 @@ class Checkpointer:
     def restore(self, state) -> int | None:
         """Load the checkpoint into `state` (in place) and replay its frames into the result;
         returns the index of the frame target the run continues with, None if not resuming."""
+        if self.signum is not None:  # a signal swallowed where it landed (`on_signals`)
+            raise RunInterrupted(self.signum, None, None)
         if self.resume_meta is None:
             self.stepping = True
             self.t_start = self.last_wall = time.perf_counter()
@@ -346,14 +349,40 @@ def _unusable(path: Path, e: Exception, delete: str) -> CheckpointError:
                            f"delete {delete} or run without --resume")
 
 
+def quiet_signal_aftermath() -> None:
+    """Keep the one-line interruption message one line: drop what Python would print as
+    "Exception ignored" because a signal stopped the run inside the JIT compiler.
+
+    Two things only: (1) the RunInterrupted itself where the handler raised it inside a ctypes
+    callback of llvmlite, which swallows it (`on_signals` raises it again when its block ends,
+    so it is not lost); (2) the AttributeError of an llvmlite object whose constructor the
+    signal cut short, when its `__del__` runs. Everything else goes to the previous hook.
+    Installed once, for the rest of the process."""
+    previous = sys.unraisablehook
+    if getattr(previous, "_cfrpcut_quiet", False):
+        return
+
+    def hook(unraisable):
+        exc, where = unraisable.exc_value, getattr(unraisable.object, "__module__", "") or ""
+        if isinstance(exc, RunInterrupted) or (
+                where.startswith("llvmlite.") and isinstance(exc, AttributeError)
+                and getattr(unraisable.object, "__name__", "") == "__del__"):
+            return
+        previous(unraisable)
+
+    hook._cfrpcut_quiet = True
+    sys.unraisablehook = hook
+
+
 @contextlib.contextmanager
 def on_signals(gate=None):
     """SIGINT/SIGTERM in the main thread (Python delivers signals there): the first is noted
     in gate.signum (gate: anything with `signum` and `stepping`, a Checkpointer); while
     gate.stepping is false it stops the run at once with RunInterrupted (no checkpoint).
     Such a signal may land inside a compiled function or the JIT compiler, which then raises
-    something else (SystemError, RuntimeError): once a signal has stopped the run, whatever
-    is raised is reported as the interruption. A second signal (while a
+    something else (SystemError, RuntimeError) or, inside a ctypes callback, nothing at all:
+    once a signal has stopped the run, whatever is raised is reported as the interruption,
+    and a block that ends normally after one raises it then. A second signal (while a
     checkpoint is written) is ignored. Old handlers are restored. Without a gate (the work
     before a Checkpointer exists: scene, mesh, stale output) every signal stops at once."""
     gate = types.SimpleNamespace(signum=None, stepping=False) if gate is None else gate
@@ -365,11 +394,14 @@ def on_signals(gate=None):
         if gate.signum is None:
             gate.signum = signum
             if not gate.stepping:
+                quiet_signal_aftermath()
                 raise RunInterrupted(signum, None, None)
 
     old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
         yield
+        if gate.signum is not None and not gate.stepping:  # raised where it was swallowed
+            raise RunInterrupted(gate.signum, None, None)
     except BaseException as e:
         if gate.signum is not None and not gate.stepping and not isinstance(e, RunInterrupted):
             raise RunInterrupted(gate.signum, None, None) from None

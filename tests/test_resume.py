@@ -307,6 +307,73 @@ def test_a_signal_before_stepping_is_reported_whatever_it_surfaces_as():
     assert signal.getsignal(signal.SIGINT) is before  # restored
 
 
+_AFTERMATH = """
+import ctypes, signal, sys
+from llvmlite.binding.ffi import ObjectRef
+from cfrpcut.checkpoint import RunInterrupted, quiet_signal_aftermath
+class Mine:
+    def __del__(self):
+        raise AttributeError("not llvmlite's")
+def callback():
+    raise RunInterrupted(signal.SIGINT, None, None)
+if sys.argv[1] == "quiet":
+    quiet_signal_aftermath()
+    quiet_signal_aftermath()  # installed once
+if sys.argv[2] == "half-built":
+    ref = ObjectRef.__new__(ObjectRef)  # a constructor that a signal cut short: no pointer set
+    del ref
+elif sys.argv[2] == "callback":
+    ctypes.CFUNCTYPE(None)(callback)()  # ctypes swallows what a callback raises
+else:
+    m = Mine()
+    del m
+"""
+
+
+@pytest.mark.parametrize("mode, what, printed", [
+    ("quiet", "half-built", False),  # the half-built llvmlite object: silenced
+    ("quiet", "callback", False),    # the RunInterrupted a ctypes callback swallowed: silenced
+    ("none", "half-built", True),    # controls: Python prints both when nothing filters
+    ("none", "callback", True),
+    ("quiet", "mine", True),         # any other failing __del__ is still printed
+])
+def test_the_aftermath_of_a_signal_in_the_jit_compiler_prints_nothing(mode, what, printed):
+    """SIGINT while the kernels compile can land inside llvmlite: in an object's constructor
+    (its `__del__` then fails) or in a ctypes callback (which swallows the interruption and
+    prints it). After an interruption both are silenced, so the CLI's error stays one line;
+    nothing else is."""
+    r = subprocess.run([sys.executable, "-c", _AFTERMATH, mode, what], capture_output=True,
+                       text=True, cwd=ROOT, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert ("Exception ignored" in r.stderr) is printed, r.stderr
+    if what == "mine":
+        assert "not llvmlite's" in r.stderr
+
+
+def test_a_swallowed_signal_before_stepping_still_stops_the_run():
+    """The interruption raised inside a ctypes callback never reaches the run: the block under
+    `on_signals` ends normally and raises it then; a Checkpointer that got it before stepping
+    refuses to start stepping."""
+    from types import SimpleNamespace
+
+    from cfrpcut.checkpoint import Checkpointer, RunInterrupted, on_signals
+    from cfrpcut.config.case import Runtime
+
+    with pytest.raises(RunInterrupted) as e:
+        with on_signals():
+            try:
+                os.kill(os.getpid(), signal.SIGINT)
+                time.sleep(5)
+            except RunInterrupted:
+                pass  # what llvmlite's callback does
+    assert e.value.checkpoint is None and e.value.exit_code == 130
+    ck = Checkpointer(SimpleNamespace(name=NAME, runtime=Runtime()), "/nonexistent")
+    ck.signum = signal.SIGTERM
+    with pytest.raises(RunInterrupted) as e:
+        ck.restore(None)
+    assert e.value.checkpoint is None and e.value.exit_code == 143
+
+
 def test_sigint_while_the_kernels_compile_exits_130_in_one_line(tmp_path):
     """With an empty Numba cache the first ~90 s of a run build the scene and compile: SIGINT
     there stops the run at once, in one line, exit 130, with nothing left in the output but
