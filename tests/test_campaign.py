@@ -232,7 +232,16 @@ def test_dry_run_prints_the_table_and_writes_nothing(tmp_path):
 def test_shipped_campaigns_validate():
     for f in sorted((ROOT / "campaigns").glob("*.yaml")):
         camp = load_campaign(f)
-        assert len(camp.cases) >= 8, f.name
+        assert len(camp.cases) >= 3, f.name  # a sweep: at least the 3 an observed order needs
+    # the crack-band experiment is the FEM resolution study's 90° physics but for the band
+    band = {c.case.method.seed_um: c.case for c in load_campaign(ROOT / "campaigns" / "fem-crack-band.yaml").cases}
+    plain = {c.case.method.seed_um: c.case for c in load_campaign(ROOT / "campaigns" / "fem-resolution.yaml").cases
+             if c.case.workpiece.fibre_orientation_deg == 90}
+    for seed in (1.0, 0.75):
+        b = band[seed].model_copy(deep=True)
+        assert b.damage.fem.crack_band_um == 1.0
+        b.damage.fem.crack_band_um = 0.0
+        assert b.physics_dict() == {**plain[seed].physics_dict(), "name": b.name}, seed
     # the paper-2d campaign runs the shipped configs' physics
     for c in load_campaign(ROOT / "campaigns" / "paper-2d.yaml").cases:
         m, t = c.case.method.kind, int(c.case.workpiece.fibre_orientation_deg)

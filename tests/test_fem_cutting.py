@@ -34,7 +34,8 @@ from stability_support import assert_stable_at_cfl, largest_cfl
 SEED_UM = 1.0
 
 
-def small_case(theta, n_frames=0, release_steps=0, remove_debris=False, mass_factor=1.0):
+def small_case(theta, n_frames=0, release_steps=0, remove_debris=False, mass_factor=1.0,
+               crack_band_um=0.0):
     return validate_case({
         "version": 1, "name": f"femsmall{int(theta)}", "dimension": 2,
         "cut": {"depth_um": 4.0, "length_um": 3.0, "start_gap_um": 0.2, "ramp_um": 0.5},
@@ -42,7 +43,8 @@ def small_case(theta, n_frames=0, release_steps=0, remove_debris=False, mass_fac
                       "ehm_depth_um": 5.0, "ahead_um": 8.0},
         "method": {"kind": "fem", "seed_um": SEED_UM},
         "output": {"history_interval_steps": 10, "n_frames": n_frames},
-        "damage": {"fem": {"release_steps": release_steps, "remove_debris": remove_debris}},
+        "damage": {"fem": {"release_steps": release_steps, "remove_debris": remove_debris,
+                           "crack_band_um": crack_band_um}},
         "time_scaling": {"mass_factor": mass_factor, "speed_factor": 3000.0 / mass_factor ** 0.5},
     })
 
@@ -210,6 +212,78 @@ def test_release_ramps_the_stress_to_zero_over_its_steps_then_deletes():
         run(st, S.run_block, n_steps=1, block_steps=1)
     assert d["release"][e] == 0.0 and d["alive"][e] == 0.0 and np.all(d["stress"][e] == 0.0)
     assert d["wacc"][S.W_DAMAGE] > 0.0
+    run(st, S.run_block, t_end=model.t_end)
+    h = st.history_dict()
+    w = h["external_tool_J"][-1] - h["external_tool_J"][0]
+    assert np.max(np.abs(h["residual_J"])) < 0.05 * w
+
+
+def test_crack_band_failure_strain_releases_the_band_energy():
+    """`crack_band_failure_strain` against an independent integral of the flow stress: an
+    element of width h_e < h_ref fails where h_e·W(ε̄f) = h_ref·W(ε̄u), W the plastic work per
+    volume; elements at least h_ref wide, and h_ref = 0, keep the criterion (0)."""
+    from cfrpcut.fem.method import crack_band_failure_strain
+    from cfrpcut.materials import props as P
+    from cfrpcut.materials.matrix import flow_stress
+    pm = P.matrix_props(mode="fem")
+    eps_u = pm[P.MAT_TAB + int(pm[P.MAT_NTAB]) - 1]
+
+    def work(eps, n=200000):  # midpoint rule on the flow stress the kernel uses
+        return sum(flow_stress((k + 0.5) * eps / n, pm) for k in range(n)) * eps / n
+
+    h_ref = 1e-6
+    h = np.array([0.25e-6, 0.5e-6, 0.75e-6, 1e-6, 2e-6])
+    ef = crack_band_failure_strain(pm, h, h_ref)
+    assert np.all(ef[3:] == 0.0) and np.all(crack_band_failure_strain(pm, h, 0.0) == 0.0)
+    w_u = work(eps_u)
+    for he, e in zip(h[:3], ef[:3]):
+        assert e > eps_u
+        # 1e-6: the midpoint rule's error at the table's kinks, (Δσ per segment)·(ε/n)/W ~ 1e-7
+        assert he * work(e) == pytest.approx(h_ref * w_u, rel=1e-6)
+
+
+def test_crack_band_lets_a_small_matrix_element_flow_on_to_its_failure_strain():
+    """damage.fem.crack_band_um = 2 on the 1 µm seed: a matrix element whose criterion fires
+    stays, flowing at the ultimate stress, until its ε̄pl reaches `crack_band_failure_strain`,
+    and is deleted at that step; by then it has dissipated about h_ref/h_e × the plastic work
+    of the ultimate point; the residual stays within the issue's 5 % of the tool work."""
+    from cfrpcut.fem.method import crack_band_failure_strain
+    from cfrpcut.materials import props as P
+    model = build_model(small_case(90.0, crack_band_um=2.0))
+    st = model.state
+    d = st.method
+    pm = d["props_matrix"]
+    matrix = d["phase"] == 0
+    ef = crack_band_failure_strain(pm, np.sqrt(d["area0"]), 2e-6)
+    assert np.array_equal(d["eps_fail"][matrix], ef[matrix]) and np.all(ef[matrix] > 0.32)
+    fired = np.zeros_like(matrix)
+    deleted = None
+    while st.time < model.t_end and deleted is None:
+        eps_before = d["mstate"][:, 0].copy()
+        alive_before = d["alive"] > 0.0
+        run(st, S.run_block, n_steps=1, block_steps=1)
+        flag = matrix & (d["mstate"][:, 3] > 0.5)
+        live_flag = flag & (d["alive"] > 0.0)
+        assert np.all(d["mstate"][live_flag, 0] < d["eps_fail"][live_flag])   # not yet deleted
+        fired |= flag
+        gone = matrix & alive_before & (d["alive"] <= 0.0)
+        if gone.any():
+            e = np.nonzero(gone)[0][0]
+            assert eps_before[e] < d["eps_fail"][e] <= d["mstate"][e, 0]      # at that step
+            deleted = e
+    assert deleted is not None, "no matrix element reached its crack-band failure strain"
+    e = deleted
+    # its dissipation per volume at deletion against the band's: plastic work over the initial
+    # area (plastic flow is isochoric; 5 %: elastic volume change and the last step's overshoot
+    # of ε̄f, each of order 1 %)
+    n = int(pm[P.MAT_NTAB])
+    eps, sig = pm[P.MAT_TAB:P.MAT_TAB + n], pm[P.MAT_TAB + n:P.MAT_TAB + 2 * n]
+    w_u = float(np.sum(0.5 * (sig[1:] + sig[:-1]) * np.diff(eps)))
+    target = 2e-6 * w_u / np.sqrt(d["area0"][e])
+    print(f"element {e}: deleted at step {st.step}, eps_pl {d['mstate'][e, 0]:.3f} "
+          f"(failure strain {d['eps_fail'][e]:.3f}), dissipated {d['wp_el'][e] / d['area0'][e] / target:.4f} "
+          f"x the band's; {int(fired.sum())} matrix element(s) past the criterion")
+    assert d["wp_el"][e] / d["area0"][e] == pytest.approx(target, rel=0.05)
     run(st, S.run_block, t_end=model.t_end)
     h = st.history_dict()
     w = h["external_tool_J"][-1] - h["external_tool_J"][0]

@@ -314,6 +314,12 @@ class FemDamage(Block):
         description="0: an element is deleted at the step its criterion is met (issue 6); n: its "
                     "stress ramps to zero over n steps first, the stored energy it sheds booked "
                     "as damage dissipation (an experiment on the quasi-static flags, docs/fem.md)")
+    crack_band_um: float = Field(
+        0.0, ge=0.0, le=10.0,
+        description="0: a matrix element is deleted at its ultimate point (issue 6); h > 0: an "
+                    "element smaller than h (√area) flows on at the ultimate stress until its "
+                    "plastic work per volume is h/√area × that at the ultimate point, as a crack "
+                    "band h wide would dissipate (an experiment on the seed dependence, docs/fem.md)")
     remove_debris: bool = Field(
         False, description="detached fragments that touch neither the tool nor the workpiece are "
                            "removed, their energy booked as eroded (an experiment on the "

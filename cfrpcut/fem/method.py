@@ -183,11 +183,34 @@ def ehm_density_factors(X, quads, phase, c_el) -> np.ndarray:
     return np.where(slow, (dt[micro].min() / dt) ** 2, 1.0)
 
 
+def crack_band_failure_strain(pm: np.ndarray, h_e: np.ndarray, h_ref: float) -> np.ndarray:
+    """ε̄pl at which a matrix element of size h_e (√area, m) is deleted under a crack band
+    h_ref wide (`damage.fem.crack_band_um`; docs/fem.md "Crack band"); 0 where it is deleted at
+    its criterion (h_ref = 0, or h_e ≥ h_ref).
+
+    The element fails at its ultimate point (ε̄u, σ_ult: the table's last point) with the plastic
+    work per volume W_u = ∫₀^ε̄u σ_y dε̄pl (trapezoids: the table is piecewise linear). A crack
+    band releases h_ref·W_u per unit crack length; an element of width h_e < h_ref releases as
+    much once it has flowed on at σ_ult (the table is flat beyond its end) to
+    ε̄f = ε̄u + (h_ref/h_e − 1)·W_u/σ_ult, so that h_e·W(ε̄f) = h_ref·W_u. Larger elements would
+    need to fail before their ultimate point, which the law has no branch for: they keep it."""
+    from cfrpcut.materials import props as P
+    h_e = np.asarray(h_e, np.float64)
+    if h_ref <= 0.0:
+        return np.zeros_like(h_e)
+    n = int(pm[P.MAT_NTAB])
+    eps, sig = pm[P.MAT_TAB:P.MAT_TAB + n], pm[P.MAT_TAB + n:P.MAT_TAB + 2 * n]
+    w_u = float(np.sum(0.5 * (sig[1:] + sig[:-1]) * np.diff(eps)))
+    eps_u, sig_u = float(eps[-1]), float(sig[-1])
+    return np.where(h_e < h_ref, eps_u + (h_ref / h_e - 1.0) * w_u / sig_u, 0.0)
+
+
 def method_arrays(cm, tz, props: dict, densities: dict, shear: dict, *, kappa_s: float,
                   kappa_v: float, bulk_q1: float, bulk_q2: float,
                   alive0=None, self_contact: bool = False, penalty_c: float = SELF_CONTACT_PENALTY_C,
                   mass_scale: float = 1.0, release_steps: int = 0,
-                  remove_debris: bool = False, far_field_c: float = 0.0) -> tuple[dict, np.ndarray]:
+                  remove_debris: bool = False, far_field_c: float = 0.0,
+                  crack_band_m: float = 0.0) -> tuple[dict, np.ndarray]:
     """The ordered dict of the FEM arrays (step.DATA_FIELDS order) and the lumped physical
     nodal masses after the tie (kg/m). alive0 (m,) bool: elements present at the start (None:
     all; `clipped_elements` are not): masses from the live elements only (a node left without
@@ -197,7 +220,8 @@ def method_arrays(cm, tz, props: dict, densities: dict, shear: dict, *, kappa_s:
     (physical × mass_scale). release_steps: a failed element's stress ramps to zero over that
     many steps before it is deleted (0: deleted at the step its criterion is met).
     remove_debris: detached fragments in flight are removed (`fem.debris`). far_field_c: the
-    EHM below the micro zone damped up to this many 1/s (`fem.far_field`; 0: off)."""
+    EHM below the micro zone damped up to this many 1/s (`fem.far_field`; 0: off).
+    crack_band_m: the matrix elements' failure strains (`crack_band_failure_strain`; 0: off)."""
     from cfrpcut.fem.far_field import layer_coefficients
     from cfrpcut.fem.quad import QuadModel, lumped_mass, node_element_incidence
     from cfrpcut.fem.tie import tie_gather
@@ -292,6 +316,8 @@ def method_arrays(cm, tz, props: dict, densities: dict, shear: dict, *, kappa_s:
         db_links=connectivity_links(quads, cm.cohesive_nodes, tie.slaves, tie.masters, tie.weights),
         doomed=np.zeros(m, np.bool_),
         damp=layer_coefficients(X, quads, phase, EHM, far_field_c),
+        eps_fail=np.where(phase == MATRIX, crack_band_failure_strain(
+            props["matrix"], np.sqrt(qm.area0), crack_band_m), 0.0),
     )
     assert tuple(d) == S.DATA_FIELDS
     return d, mass
@@ -360,7 +386,8 @@ def build_model(case, scene=None) -> FemModel:
                                mass_scale=case.time_scaling.mass_factor,
                                release_steps=case.damage.fem.release_steps,
                                remove_debris=case.damage.fem.remove_debris,
-                               far_field_c=case.method.far_field_damping_per_s)
+                               far_field_c=case.method.far_field_damping_per_s,
+                               crack_band_m=case.damage.fem.crack_band_um * 1e-6)
     c_max = float(np.max(data["c_el"]))
     cfg = engine_config(case, seed * 1e-6, c_max)
     x = cm.nodes_um * 1e-6

@@ -129,7 +129,7 @@ DATA_FIELDS = (
     "prm", "wacc", "ist", "r_old", "fe_s", "w_el", "wp_el", "frozen_now",
     "m_in", "sc_edges", "sc_owner", "sc_across", "sc_bond", "sc_ex", "sc_mark", "sc_pair", "sc_g0",
     "sc_ge", "sc_book", "sc_touched", "sc_paired", "sc_nodes", "sc_xref", "sc_act", "sc_vptr",
-    "sc_vlist", "sc_refd", "f_sc", "db_links", "doomed", "damp",
+    "sc_vlist", "sc_refd", "f_sc", "db_links", "doomed", "damp", "eps_fail",
 )
 
 _I_FROZEN_NOW = DATA_FIELDS.index("frozen_now")
@@ -175,7 +175,8 @@ def _element_material(ph, F_old, F, shat, mstate, fstate, pf, pm, pe, stress):
 
 @njit(cache=True, parallel=True)
 def element_update(x, v, quads, b0, b, area, lchar, F_old, F, fe_s, dt, w_el, alive, phase,
-                   shat, mstate, fstate, pf, pm, pe, stress, failed, wp_el, part, release, n_release):
+                   shat, mstate, fstate, pf, pm, pe, stress, failed, wp_el, part, release, n_release,
+                   eps_fail):
     """Steps 2–3 of every element in one pass, at the new positions x with the half-step
     velocities v, in parallel over blocks of BLOCK elements (independent per element: no
     races):
@@ -192,6 +193,8 @@ def element_update(x, v, quads, b0, b, area, lchar, F_old, F, fe_s, dt, w_el, al
       stays set) is not failed at once: its stress is scaled by release[e], which falls by
       1/n_release a step, and it fails when release[e] reaches 0; the stored energy each
       step's fall removes, Δrelease · ψ(state) · area, is booked as damage dissipation;
+    * a matrix element whose criterion is met fails only once its ε̄pl reaches eps_fail[e]
+      (0 unless `damage.fem.crack_band_um` is set: `method.crack_band_failure_strain`);
     * per block (part (nblocks(m), 4)): Σ of the plastic and of the damage dissipation, the
       number of elements whose kernel returned ok = False and of failed live elements
       (`sum_blocks` adds the blocks in order: the same sums for any thread count)."""
@@ -221,6 +224,8 @@ def element_update(x, v, quads, b0, b, area, lchar, F_old, F, fe_s, dt, w_el, al
                 continue
             ok, fl, dwp, dwd = _element_material(phase[e], F_old[e], F[e], shat[e], mstate[e],
                                                  fstate[e], pf, pm, pe, stress[e])
+            if fl and mstate[e, 0] < eps_fail[e] and phase[e] == 0:
+                fl = False  # crack band: the matrix flows on at σ_ult to its failure strain
             if n_release > 0.0 and fl and ok:
                 r_new = release_step(release[e], n_release)
                 dwd += (release[e] - r_new) * _stored_density(e, phase, F, shat, mstate, fstate, pf, pm, pe)
@@ -426,7 +431,7 @@ def fem_rhs(x, v, f, active, step, t, dt, out, data):
      prm, wacc, ist, r_old, fe_s, w_el, wp_el, frozen_now,
      m_in, sc_edges, sc_owner, sc_across, sc_bond, sc_ex, sc_mark, sc_pair, sc_g0, sc_ge,
      sc_book, sc_touched, sc_paired, sc_nodes, sc_xref, sc_act, sc_vptr, sc_vlist, sc_refd,
-     f_sc, db_links, doomed, damp) = data
+     f_sc, db_links, doomed, damp, eps_fail) = data
     n = x.shape[0]
     m = quads.shape[0]
     # 1. tie: slaves follow the master face (positions at n+1, half-step velocities)
@@ -443,7 +448,7 @@ def fem_rhs(x, v, f, active, step, t, dt, out, data):
         part = np.empty((nblocks(m), 4))
         element_update(x, v, quads, b0, b, area, lchar, F_old, F, fe_s, dt, w_el, alive, phase,
                        shat, mstate, fstate, pf, pm, pe, stress, failed, wp_el, part, release,
-                       prm[P_RELEASE_STEPS])
+                       prm[P_RELEASE_STEPS], eps_fail)
         wacc[W_PLASTIC] += sum_blocks(part, 0)
         wacc[W_DAMAGE] += sum_blocks(part, 1)
         ist[I_BAD] += int(sum_blocks(part, 2))
