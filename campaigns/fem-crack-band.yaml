@@ -2,10 +2,10 @@
 # campaigns/fem-resolution.yaml's finest seeds with damage.fem.crack_band_um = 1 (a matrix
 # element smaller than the shipped 1 µm seed flows on at the ultimate stress until it has
 # dissipated what a 1 µm element does). The report's resolution_order.csv says whether Fc
-# converges. About 35 minutes with --jobs 2 on two cores (the 0.5 µm case alone ~33 min).
+# converges. About 33 minutes with --jobs 2 on two cores (the 0.5 µm case alone).
 version: 1
 name: fem-crack-band-2d
-description: "2D FEM at θ = 90°, seed 1, 0.75, 0.5 µm, matrix crack band 1 µm"
+description: "2D FEM at θ = 90°, seed 0.5, 0.75, 1 µm, matrix crack band 1 µm"
 base:
   version: 1
   dimension: 2
@@ -14,4 +14,4 @@ base:
   damage: {fem: {crack_band_um: 1.0}}
 sweep:
   grid:
-    method.seed_um: [1.0, 0.75, 0.5]
+    method.seed_um: [0.5, 0.75, 1.0]  # the costliest first: two workers finish together
