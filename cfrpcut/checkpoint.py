@@ -366,7 +366,8 @@ def quiet_signal_aftermath() -> None:
         exc, where = unraisable.exc_value, getattr(unraisable.object, "__module__", "") or ""
         if isinstance(exc, RunInterrupted) or (
                 where.startswith("llvmlite.") and isinstance(exc, AttributeError)
-                and getattr(unraisable.object, "__name__", "") == "__del__"):
+                and getattr(unraisable.object, "__name__", "") == "__del__"
+                and "_as_parameter_" in str(exc)):
             return
         previous(unraisable)
 
@@ -382,8 +383,9 @@ def on_signals(gate=None):
     Such a signal may land inside a compiled function or the JIT compiler, which then raises
     something else (SystemError, RuntimeError) or, inside a ctypes callback, nothing at all:
     once a signal has stopped the run, whatever is raised is reported as the interruption,
-    and a block that ends normally after one raises it then. A second signal (while a
-    checkpoint is written) is ignored. Old handlers are restored. Without a gate (the work
+    and a block that ends normally after one raises it then. A second signal while stepping
+    (while the checkpoint is written) is ignored; before stepping every signal stops the run
+    (the first may have been swallowed). Old handlers are restored. Without a gate (the work
     before a Checkpointer exists: scene, mesh, stale output) every signal stops at once."""
     gate = types.SimpleNamespace(signum=None, stepping=False) if gate is None else gate
     if threading.current_thread() is not threading.main_thread():
@@ -391,11 +393,12 @@ def on_signals(gate=None):
         return
 
     def handler(signum, frame):
+        if not gate.stepping:  # every signal, in case an earlier one was swallowed
+            gate.signum = signum if gate.signum is None else gate.signum
+            quiet_signal_aftermath()
+            raise RunInterrupted(gate.signum, None, None)
         if gate.signum is None:
             gate.signum = signum
-            if not gate.stepping:
-                quiet_signal_aftermath()
-                raise RunInterrupted(signum, None, None)
 
     old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
     try:

@@ -367,6 +367,19 @@ def test_a_swallowed_signal_before_stepping_still_stops_the_run():
             except RunInterrupted:
                 pass  # what llvmlite's callback does
     assert e.value.checkpoint is None and e.value.exit_code == 130
+    # a second Ctrl-C after a swallowed one stops the run at once, not at the block's end
+    slept = False
+    with pytest.raises(RunInterrupted):
+        with on_signals():
+            try:
+                os.kill(os.getpid(), signal.SIGINT)
+                time.sleep(5)
+            except RunInterrupted:
+                pass
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(5)
+            slept = True
+    assert not slept
     ck = Checkpointer(SimpleNamespace(name=NAME, runtime=Runtime()), "/nonexistent")
     ck.signum = signal.SIGTERM
     with pytest.raises(RunInterrupted) as e:

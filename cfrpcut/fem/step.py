@@ -224,7 +224,7 @@ def element_update(x, v, quads, b0, b, area, lchar, F_old, F, fe_s, dt, w_el, al
                 continue
             ok, fl, dwp, dwd = _element_material(phase[e], F_old[e], F[e], shat[e], mstate[e],
                                                  fstate[e], pf, pm, pe, stress[e])
-            if fl and mstate[e, 0] < eps_fail[e] and phase[e] == 0:
+            if fl and mstate[e, 0] < eps_fail[e]:  # > 0 for matrix elements only
                 fl = False  # crack band: the matrix flows on at σ_ult to its failure strain
             if n_release > 0.0 and fl and ok:
                 r_new = release_step(release[e], n_release)
