@@ -218,72 +218,91 @@ def test_release_ramps_the_stress_to_zero_over_its_steps_then_deletes():
     assert np.max(np.abs(h["residual_J"])) < 0.05 * w
 
 
-def test_crack_band_failure_strain_releases_the_band_energy():
-    """`crack_band_failure_strain` against an independent integral of the flow stress: an
-    element of width h_e < h_ref fails where h_e·W(ε̄f) = h_ref·W(ε̄u), W the plastic work per
-    volume; elements at least h_ref wide, and h_ref = 0, keep the criterion (0)."""
-    from cfrpcut.fem.method import crack_band_failure_strain
+def _band_work(pm, eps, n=200000):
+    """∫₀^ε σ dε̄pl of the crack band's curve, by the midpoint rule: the kernel's flow stress
+    to the ultimate point, then σ_ult × 1 − (ε̄ − ε̄u)/(ε̄f − ε̄u) (with ε = ε̄f)."""
     from cfrpcut.materials import props as P
     from cfrpcut.materials.matrix import flow_stress
+    eps_u = pm[P.MAT_TAB + int(pm[P.MAT_NTAB]) - 1]
+    x = (np.arange(n) + 0.5) * eps / n
+    sig = np.array([flow_stress(v, pm) for v in x])
+    past = x > eps_u
+    sig[past] = pm[P.MAT_SIG_ULT] * (1.0 - (x[past] - eps_u) / (eps - eps_u))
+    return float(np.sum(sig) * eps / n)
+
+
+def test_crack_band_failure_strain_releases_the_band_energy():
+    """`crack_band_failure_strain` against an independent integral of the band's stress–strain
+    curve (hardening to the ultimate point, linear softening to ε̄f): an element of width
+    h_e < h_ref dissipates h_ref/h_e × the plastic work of the ultimate point, W(ε̄u);
+    elements at least h_ref wide, and h_ref = 0, keep the criterion (0)."""
+    from cfrpcut.fem.method import crack_band_failure_strain
+    from cfrpcut.materials import props as P
     pm = P.matrix_props(mode="fem")
     eps_u = pm[P.MAT_TAB + int(pm[P.MAT_NTAB]) - 1]
-
-    def work(eps, n=200000):  # midpoint rule on the flow stress the kernel uses
-        return sum(flow_stress((k + 0.5) * eps / n, pm) for k in range(n)) * eps / n
-
     h_ref = 1e-6
     h = np.array([0.25e-6, 0.5e-6, 0.75e-6, 1e-6, 2e-6])
     ef = crack_band_failure_strain(pm, h, h_ref)
     assert np.all(ef[3:] == 0.0) and np.all(crack_band_failure_strain(pm, h, 0.0) == 0.0)
-    w_u = work(eps_u)
+    w_u = _band_work(pm, eps_u)
     for he, e in zip(h[:3], ef[:3]):
         assert e > eps_u
-        # 1e-6: the midpoint rule's error at the table's kinks, (Δσ per segment)·(ε/n)/W ~ 1e-7
-        assert he * work(e) == pytest.approx(h_ref * w_u, rel=1e-6)
+        # 1e-6: the midpoint rule's error at the kinks of the table and of the softening
+        # (~ Δslope·(ε/n)²/8 per kink, < 1e-9 relative)
+        assert he * _band_work(pm, e) == pytest.approx(h_ref * w_u, rel=1e-6)
 
 
-def test_crack_band_lets_a_small_matrix_element_flow_on_to_its_failure_strain():
+def test_crack_band_softens_a_small_matrix_element_to_its_failure_strain():
     """damage.fem.crack_band_um = 2 on the 1 µm seed: a matrix element whose criterion fires
-    stays, flowing at the ultimate stress, until its ε̄pl reaches `crack_band_failure_strain`,
-    and is deleted at that step; by then it has dissipated about h_ref/h_e × the plastic work
-    of the ultimate point; the residual stays within the issue's 5 % of the tool work."""
+    stays, its kernel stress scaled by 1 − (ε̄ − ε̄u)/(ε̄f − ε̄u), and is deleted at the step its
+    ε̄pl reaches ε̄f (`crack_band_failure_strain`); by then it has dissipated the band's
+    energy, h_ref/h_e × the plastic work of the ultimate point, plus its stored energy; the
+    residual stays within the issue's 5 % of the tool work."""
     from cfrpcut.fem.method import crack_band_failure_strain
     from cfrpcut.materials import props as P
     model = build_model(small_case(90.0, crack_band_um=2.0))
     st = model.state
     d = st.method
     pm = d["props_matrix"]
+    eps_u = pm[P.MAT_TAB + int(pm[P.MAT_NTAB]) - 1]
     matrix = d["phase"] == 0
     ef = crack_band_failure_strain(pm, np.sqrt(d["area0"]), 2e-6)
-    assert np.array_equal(d["eps_fail"][matrix], ef[matrix]) and np.all(ef[matrix] > 0.32)
-    fired = np.zeros_like(matrix)
-    deleted = None
+    assert np.array_equal(d["eps_fail"][matrix], ef[matrix]) and np.all(d["eps_fail"][~matrix] == 0.0)
+    props = (d["props_fibre"], d["props_matrix"], d["props_ehm"])
+    psi_u, checked, deleted = {}, 0, None
     while st.time < model.t_end and deleted is None:
         eps_before = d["mstate"][:, 0].copy()
         alive_before = d["alive"] > 0.0
         run(st, S.run_block, n_steps=1, block_steps=1)
-        flag = matrix & (d["mstate"][:, 3] > 0.5)
-        live_flag = flag & (d["alive"] > 0.0)
-        assert np.all(d["mstate"][live_flag, 0] < d["eps_fail"][live_flag])   # not yet deleted
-        fired |= flag
+        soft = matrix & (d["mstate"][:, 3] > 0.5) & (d["alive"] > 0.0)
+        for e in np.nonzero(soft)[0]:
+            psi_u.setdefault(e, S._stored_density(e, d["phase"], d["F"], d["shat"], d["mstate"],
+                                                  d["fstate"], *props))
+            r = 1.0 - (d["mstate"][e, 0] - eps_u) / (d["eps_fail"][e] - eps_u)
+            assert 0.0 < r < 1.0 and d["release"][e] <= r + 1e-12
+            if checked < 50:  # the stress is the kernel's (again, on copies) × the factor
+                out = np.zeros(6)
+                S._element_material(0, d["F"][e].copy(), d["F"][e].copy(), d["shat"][e].copy(),
+                                    d["mstate"][e].copy(), d["fstate"][e].copy(), *props, out)
+                assert np.allclose(d["stress"][e], d["release"][e] * out, rtol=1e-9,
+                                   atol=1e-9 * np.abs(out).max())
+                checked += 1
         gone = matrix & alive_before & (d["alive"] <= 0.0)
         if gone.any():
             e = np.nonzero(gone)[0][0]
             assert eps_before[e] < d["eps_fail"][e] <= d["mstate"][e, 0]      # at that step
             deleted = e
-    assert deleted is not None, "no matrix element reached its crack-band failure strain"
+    assert deleted is not None and checked > 0, "no matrix element softened to its failure strain"
     e = deleted
-    # its dissipation per volume at deletion against the band's: plastic work over the initial
-    # area (plastic flow is isochoric; 5 %: elastic volume change and the last step's overshoot
-    # of ε̄f, each of order 1 %)
-    n = int(pm[P.MAT_NTAB])
-    eps, sig = pm[P.MAT_TAB:P.MAT_TAB + n], pm[P.MAT_TAB + n:P.MAT_TAB + 2 * n]
-    w_u = float(np.sum(0.5 * (sig[1:] + sig[:-1]) * np.diff(eps)))
-    target = 2e-6 * w_u / np.sqrt(d["area0"][e])
-    print(f"element {e}: deleted at step {st.step}, eps_pl {d['mstate'][e, 0]:.3f} "
-          f"(failure strain {d['eps_fail'][e]:.3f}), dissipated {d['wp_el'][e] / d['area0'][e] / target:.4f} "
-          f"x the band's; {int(fired.sum())} matrix element(s) past the criterion")
-    assert d["wp_el"][e] / d["area0"][e] == pytest.approx(target, rel=0.05)
+    w_u = _band_work(pm, eps_u)
+    target = 2e-6 * w_u / np.sqrt(d["area0"][e]) + psi_u[e]
+    got = d["wp_el"][e] / d["area0"][e]
+    print(f"element {e}: deleted at step {st.step}, eps_pl {d['mstate'][e, 0]:.3f} (failure strain "
+          f"{d['eps_fail'][e]:.3f}), dissipated {got / target:.4f} x the band's; stored at the "
+          f"ultimate point {psi_u[e] / target:.3f} of it; {len(psi_u)} element(s) softened")
+    # 5 %: the dissipation is booked on the current area (elastic volume change ~1 %) and with
+    # the midpoint factor over each step; the stored energy changes while it softens
+    assert got == pytest.approx(target, rel=0.05)
     run(st, S.run_block, t_end=model.t_end)
     h = st.history_dict()
     w = h["external_tool_J"][-1] - h["external_tool_J"][0]

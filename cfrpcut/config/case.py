@@ -317,9 +317,9 @@ class FemDamage(Block):
     crack_band_um: float = Field(
         0.0, ge=0.0, le=10.0,
         description="0: a matrix element is deleted at its ultimate point (issue 6); h > 0: an "
-                    "element smaller than h (√area) flows on at the ultimate stress until its "
-                    "plastic work per volume is h/√area × that at the ultimate point, as a crack "
-                    "band h wide would dissipate (an experiment on the seed dependence, docs/fem.md)")
+                    "element smaller than h (√area) softens linearly past that point and is "
+                    "deleted once it has dissipated h/√area × its plastic work there, what a "
+                    "crack band h wide does (an experiment on the seed dependence, docs/fem.md)")
     remove_debris: bool = Field(
         False, description="detached fragments that touch neither the tool nor the workpiece are "
                            "removed, their energy booked as eroded (an experiment on the "

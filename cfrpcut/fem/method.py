@@ -188,12 +188,14 @@ def crack_band_failure_strain(pm: np.ndarray, h_e: np.ndarray, h_ref: float) -> 
     h_ref wide (`damage.fem.crack_band_um`; docs/fem.md "Crack band"); 0 where it is deleted at
     its criterion (h_ref = 0, or h_e ≥ h_ref).
 
-    The element fails at its ultimate point (ε̄u, σ_ult: the table's last point) with the plastic
-    work per volume W_u = ∫₀^ε̄u σ_y dε̄pl (trapezoids: the table is piecewise linear). A crack
-    band releases h_ref·W_u per unit crack length; an element of width h_e < h_ref releases as
-    much once it has flowed on at σ_ult (the table is flat beyond its end) to
-    ε̄f = ε̄u + (h_ref/h_e − 1)·W_u/σ_ult, so that h_e·W(ε̄f) = h_ref·W_u. Larger elements would
-    need to fail before their ultimate point, which the law has no branch for: they keep it."""
+    An element reaches its ultimate point (ε̄u, σ_ult: the table's last point) with the plastic
+    work per volume W_u = ∫₀^ε̄u σ_y dε̄pl (trapezoids: the table is piecewise linear); deleted
+    there, a row of elements h wide dissipates h·W_u per unit crack length. Past it the
+    element softens linearly to zero stress at ε̄f (`fem.step.element_update`), dissipating
+    σ_ult·(ε̄f − ε̄u)/2 more, so that h_e·(W_u + σ_ult·(ε̄f − ε̄u)/2) = h_ref·W_u:
+    ε̄f = ε̄u + 2·(h_ref/h_e − 1)·W_u/σ_ult (the stored elastic energy, shed either way, aside).
+    Larger elements would need to fail before their ultimate point, which the law has no
+    branch for: they keep it."""
     from cfrpcut.materials import props as P
     h_e = np.asarray(h_e, np.float64)
     if h_ref <= 0.0:
@@ -202,7 +204,7 @@ def crack_band_failure_strain(pm: np.ndarray, h_e: np.ndarray, h_ref: float) -> 
     eps, sig = pm[P.MAT_TAB:P.MAT_TAB + n], pm[P.MAT_TAB + n:P.MAT_TAB + 2 * n]
     w_u = float(np.sum(0.5 * (sig[1:] + sig[:-1]) * np.diff(eps)))
     eps_u, sig_u = float(eps[-1]), float(sig[-1])
-    return np.where(h_e < h_ref, eps_u + (h_ref / h_e - 1.0) * w_u / sig_u, 0.0)
+    return np.where(h_e < h_ref, eps_u + 2.0 * (h_ref / h_e - 1.0) * w_u / sig_u, 0.0)
 
 
 def method_arrays(cm, tz, props: dict, densities: dict, shear: dict, *, kappa_s: float,

@@ -1,6 +1,8 @@
 """The finite-time release of a failed material point (`damage.sph.release_steps`,
 `damage.fem.release_steps`; an experiment, off by default): its release factor r falls from
-1 to 0 in n equal steps, and each method scales what the failure removes by r."""
+1 to 0 in n equal steps, and each method scales what the failure removes by r. The crack
+band (`damage.fem.crack_band_um`, also off by default) lets r fall with the plastic strain
+instead: `softening_factor`."""
 
 from __future__ import annotations
 
@@ -13,3 +15,13 @@ def release_step(r, n):
     rounding of n subtractions."""
     r_new = r - 1.0 / n
     return 0.0 if r_new < 0.5 / n else r_new
+
+
+@njit(cache=True, inline="always")
+def softening_factor(r, eps_pl, eps_u, eps_f):
+    """Linear softening past the ultimate point: r = 1 − (ε̄pl − ε̄u)/(ε̄f − ε̄u), clipped to
+    [0, r] (it never recovers), exactly 0 from ε̄f on."""
+    if eps_pl >= eps_f:
+        return 0.0
+    s = 1.0 - (eps_pl - eps_u) / (eps_f - eps_u)
+    return min(r, max(0.0, s))
