@@ -174,6 +174,59 @@ def test_signal_writes_checkpoint_and_resume_hint(tmp_path, sig, code):
         assert len(r.stderr.strip().splitlines()) == 1
 
 
+_GMSH_SIGTERM = """
+import os, signal, sys, time
+got = []
+signal.signal(signal.SIGTERM, lambda s, f: got.append(s))
+import gmsh
+if sys.argv[1] == "kept":
+    from cfrpcut.fem.mesh import _initialize_gmsh
+    _initialize_gmsh(gmsh)
+else:
+    gmsh.initialize(["-noenv"], readConfigFiles=False, interruptible=False)
+gmsh.finalize()
+os.kill(os.getpid(), signal.SIGTERM)
+time.sleep(0.5)
+print("handled" if got == [signal.SIGTERM] else "not handled")
+"""
+
+
+@pytest.mark.parametrize("how, handled", [("kept", True), ("raw", False)])
+def test_the_mesher_keeps_the_sigterm_handler(how, handled):
+    """Gmsh's initialize installs its own C handler for SIGTERM, under which SIGTERM ends the
+    process at once (control: "raw"); `fem.mesh._initialize_gmsh` puts Python's back."""
+    r = subprocess.run([sys.executable, "-c", _GMSH_SIGTERM, how], capture_output=True, text=True,
+                       cwd=ROOT, timeout=120)
+    assert ("handled" == r.stdout.strip()) is handled, (r.returncode, r.stdout, r.stderr)
+
+
+def test_sigterm_checkpoints_a_fem_run(tmp_path):
+    """SIGTERM while a FEM case steps writes a checkpoint and exits 143, as for SPH (it ended
+    the run at once, with no checkpoint, while Gmsh's handler was in place: found when a
+    campaign was stopped and its FEM worker lost 4 minutes of a run)."""
+    name = "fem-2d-90deg"
+    out = tmp_path / "fem"
+    cmd = [sys.executable, "-m", "cfrpcut.cli", "run", str(ROOT / "configs" / f"{name}.yaml"),
+           "--out", str(out), "--set", "cut.length_um=10", "--set", "output.n_frames=3",
+           "--set", "runtime.progress=false"]
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT,
+                         env=_env(CFRPCUT_CHECKPOINT_STEPS="300"))
+    ck = out / f".{name}.ckpt" / "checkpoint.json"
+    deadline = time.monotonic() + TIMEOUT_S
+    while not ck.exists():
+        assert p.poll() is None, p.communicate()
+        assert time.monotonic() < deadline, "no checkpoint within the time limit"
+        time.sleep(0.02)
+    first = json.loads(ck.read_text())["step"]
+    p.send_signal(signal.SIGTERM)
+    stdout, stderr = p.communicate(timeout=120)
+    assert p.returncode == 143, (stdout, stderr)
+    meta = json.loads(ck.read_text())
+    assert meta["step"] > first  # the signal wrote a fresh checkpoint
+    assert f"interrupted by SIGTERM: checkpoint at step {meta['step']}" in stderr
+    assert not (out / f"{name}.h5").exists()
+
+
 def test_resume_without_checkpoint_starts_at_step_zero(tmp_path):
     # the scene-only path (fast): --resume with nothing to resume says so and runs
     r = _run(tmp_path, "--resume", CFRPCUT_SOLVER="none")

@@ -76,6 +76,23 @@ def _full_quad(gmsh, what: str, optimize: bool = False):
     return tags, coords, enodes[0]
 
 
+def _initialize_gmsh(gmsh) -> None:
+    """gmsh.initialize, keeping the process's SIGINT/SIGTERM handlers: the Gmsh library
+    installs its own C handler for SIGTERM on initialize (Python still reports its own), under
+    which SIGTERM ended the process at once, so a FEM run or campaign worker wrote no
+    checkpoint on it (docs/checkpoints.md). The Python handlers are installed again."""
+    import signal
+    import threading
+
+    keep = {}
+    if threading.current_thread() is threading.main_thread():
+        keep = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    gmsh.initialize(["-noenv"], readConfigFiles=False, interruptible=False)
+    for s, h in keep.items():
+        if h is not None:  # None: set outside Python, not ours to restore
+            signal.signal(s, h)
+
+
 @dataclass
 class QuadMesh:
     """A 2D quad mesh: nodes (n, 2) µm, quads (m, 4) int64 counter-clockwise, phase (m,) int8.
@@ -350,7 +367,7 @@ def unstructured_mesh(theta_deg, length_um, depth_um, seed_um, offset_um, fibre_
         if xs_all.max() <= x_l or xs_all.min() >= x_r:
             continue
         kept.append((v, pts, tris))
-    gmsh.initialize(["-noenv"], readConfigFiles=False, interruptible=False)
+    _initialize_gmsh(gmsh)
     try:
         gmsh.option.setNumber("General.Terminal", 0)
         gmsh.option.setNumber("General.NumThreads", 1)
@@ -475,7 +492,7 @@ def ehm_zone_mesh(x_left_um, x_right_um, y_top_um, depth_um, top_size_um=2.0, ma
         n_top = max(1, int(round((x_right_um - x_left_um) / top_size_um)))
         top_nodes_x_um = np.linspace(x_left_um, x_right_um, n_top + 1)
     xt = np.asarray(top_nodes_x_um, dtype=float)
-    gmsh.initialize(["-noenv"], readConfigFiles=False, interruptible=False)
+    _initialize_gmsh(gmsh)
     try:
         gmsh.option.setNumber("General.Terminal", 0)
         gmsh.option.setNumber("General.NumThreads", 1)
@@ -725,7 +742,7 @@ def workpiece_mesh(micro: QuadMesh, ehm_depth_um, top_size_um=None, max_size_um=
         clean += lp
     key = lambda p: (round(p[0] / tol), round(p[1] / tol))  # noqa: E731
     iface_set = {key(p) for p in clean}
-    gmsh.initialize(["-noenv"], readConfigFiles=False, interruptible=False)
+    _initialize_gmsh(gmsh)
     try:
         gmsh.option.setNumber("General.Terminal", 0)
         gmsh.option.setNumber("General.NumThreads", 1)
