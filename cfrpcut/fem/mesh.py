@@ -77,10 +77,10 @@ def _full_quad(gmsh, what: str, optimize: bool = False):
 
 
 def _initialize_gmsh(gmsh) -> None:
-    """gmsh.initialize, keeping the process's SIGINT/SIGTERM handlers: the Gmsh library
-    installs its own C handler for SIGTERM on initialize (Python still reports its own), under
-    which SIGTERM ended the process at once, so a FEM run or campaign worker wrote no
-    checkpoint on it (docs/checkpoints.md). The Python handlers are installed again."""
+    """gmsh.initialize, quiet and on one thread, keeping the process's SIGINT/SIGTERM handlers:
+    the Gmsh library installs its own C handler for SIGTERM on initialize (Python still reports
+    its own), under which SIGTERM ended the process at once, so a FEM run or campaign worker
+    wrote no checkpoint on it (docs/checkpoints.md). The Python handlers are installed again."""
     import signal
     import threading
 
@@ -91,6 +91,8 @@ def _initialize_gmsh(gmsh) -> None:
     for s, h in keep.items():
         if h is not None:  # None: set outside Python, not ours to restore
             signal.signal(s, h)
+    gmsh.option.setNumber("General.Terminal", 0)
+    gmsh.option.setNumber("General.NumThreads", 1)
 
 
 @dataclass
@@ -369,8 +371,6 @@ def unstructured_mesh(theta_deg, length_um, depth_um, seed_um, offset_um, fibre_
         kept.append((v, pts, tris))
     _initialize_gmsh(gmsh)
     try:
-        gmsh.option.setNumber("General.Terminal", 0)
-        gmsh.option.setNumber("General.NumThreads", 1)
         gmsh.model.add("micro")
         occ = gmsh.model.occ
         rect = occ.addRectangle(x_l, y_bot, 0.0, x_r - x_l, y_top - y_bot)
@@ -494,8 +494,6 @@ def ehm_zone_mesh(x_left_um, x_right_um, y_top_um, depth_um, top_size_um=2.0, ma
     xt = np.asarray(top_nodes_x_um, dtype=float)
     _initialize_gmsh(gmsh)
     try:
-        gmsh.option.setNumber("General.Terminal", 0)
-        gmsh.option.setNumber("General.NumThreads", 1)
         gmsh.model.add("ehm")
         geo = gmsh.model.geo
         top_pts = [geo.addPoint(float(x), y0, 0.0) for x in xt[::-1]]      # right to left
@@ -744,8 +742,6 @@ def workpiece_mesh(micro: QuadMesh, ehm_depth_um, top_size_um=None, max_size_um=
     iface_set = {key(p) for p in clean}
     _initialize_gmsh(gmsh)
     try:
-        gmsh.option.setNumber("General.Terminal", 0)
-        gmsh.option.setNumber("General.NumThreads", 1)
         gmsh.model.add("workpiece")
         geo = gmsh.model.geo
         point_tags, line_tags, tied_lines = {}, {}, []
