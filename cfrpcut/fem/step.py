@@ -193,13 +193,13 @@ def element_update(x, v, quads, b0, b, area, lchar, F_old, F, fe_s, dt, w_el, al
     * with n_release > 0, an element past its criterion (its kernel's failed flag, which
       stays set) is not failed at once: its stress is scaled by release[e], which falls by
       1/n_release a step, and it fails when release[e] reaches 0; the stored energy each
-      step's fall removes, Δrelease · ψ(state) · area, is booked as damage dissipation;
+      step's fall removes, Δrelease · ψ(state) · area, is booked as damage dissipation, and
+      its plastic work is that of the scaled stress (× the mean of the old and new release);
     * a matrix element with eps_fail[e] > 0 (`damage.fem.crack_band_um`,
       `method.crack_band_failure_strain`) whose criterion is met softens instead: release[e]
       falls linearly with ε̄pl from 1 at the ultimate point to 0 at eps_fail[e]
-      (`release.softening_factor`), where it fails; its plastic work is that of the scaled
-      stress (× the mean of the old and new factor), the stored energy each fall removes is
-      booked as damage dissipation, as for n_release (which the crack band replaces for it);
+      (`release.softening_factor`), where it fails; its energy is booked as for n_release
+      (which the crack band replaces for it);
     * per block (part (nblocks(m), 4)): Σ of the plastic and of the damage dissipation, the
       number of elements whose kernel returned ok = False and of failed live elements
       (`sum_blocks` adds the blocks in order: the same sums for any thread count)."""
@@ -229,17 +229,14 @@ def element_update(x, v, quads, b0, b, area, lchar, F_old, F, fe_s, dt, w_el, al
                 continue
             ok, fl, dwp, dwd = _element_material(phase[e], F_old[e], F[e], shat[e], mstate[e],
                                                  fstate[e], pf, pm, pe, stress[e])
-            if fl and ok and eps_fail[e] > 0.0:  # crack band (matrix only): linear softening
-                r_new = softening_factor(release[e], mstate[e, 0],
-                                         pm[MAT_TAB + int(pm[MAT_NTAB]) - 1], eps_fail[e])
-                dwp *= 0.5 * (release[e] + r_new)  # the plastic work of the softened stress
-                dwd += (release[e] - r_new) * _stored_density(e, phase, F, shat, mstate, fstate, pf, pm, pe)
-                release[e] = r_new
-                for k in range(6):
-                    stress[e, k] *= r_new
-                failed[e] = r_new <= 0.0
-            elif n_release > 0.0 and fl and ok:
-                r_new = release_step(release[e], n_release)
+            band = eps_fail[e] > 0.0  # crack band (matrix only): softening with ε̄pl
+            if fl and ok and (band or n_release > 0.0):
+                if band:
+                    r_new = softening_factor(release[e], mstate[e, 0],
+                                             pm[MAT_TAB + int(pm[MAT_NTAB]) - 1], eps_fail[e])
+                else:
+                    r_new = release_step(release[e], n_release)
+                dwp *= 0.5 * (release[e] + r_new)  # the plastic work of the scaled stress
                 dwd += (release[e] - r_new) * _stored_density(e, phase, F, shat, mstate, fstate, pf, pm, pe)
                 release[e] = r_new
                 for k in range(6):
