@@ -53,12 +53,14 @@ def _ckdir(out: Path) -> Path:
     return out / f".{NAME}.ckpt"
 
 
-def _start_and_wait_for_checkpoint(out: Path) -> subprocess.Popen:
-    """Start a run checkpointing every 300 steps; return once its first checkpoint exists."""
-    p = subprocess.Popen(_cmd(out), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                         cwd=ROOT, env=_env(CFRPCUT_CHECKPOINT_STEPS="300"))
+def _start_and_wait_for_checkpoint(out: Path, cmd=None, ckdir=None) -> subprocess.Popen:
+    """Start a run (default: the quickstart's) checkpointing every 300 steps; return once its
+    first checkpoint exists (in ckdir, default the quickstart's)."""
+    p = subprocess.Popen(cmd or _cmd(out), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                         text=True, cwd=ROOT, env=_env(CFRPCUT_CHECKPOINT_STEPS="300"))
+    ckdir = ckdir or _ckdir(out)
     deadline = time.monotonic() + TIMEOUT_S
-    while not (_ckdir(out) / "checkpoint.json").exists():
+    while not (ckdir / "checkpoint.json").exists():
         if p.poll() is not None:
             out_, err = p.communicate()
             pytest.fail(f"the run ended (rc {p.returncode}) before its first checkpoint:\n{out_}\n{err}")
@@ -209,14 +211,8 @@ def test_sigterm_checkpoints_a_fem_run(tmp_path):
     cmd = [sys.executable, "-m", "cfrpcut.cli", "run", str(ROOT / "configs" / f"{name}.yaml"),
            "--out", str(out), "--set", "cut.length_um=10", "--set", "output.n_frames=3",
            "--set", "runtime.progress=false"]
-    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT,
-                         env=_env(CFRPCUT_CHECKPOINT_STEPS="300"))
+    p = _start_and_wait_for_checkpoint(out, cmd, out / f".{name}.ckpt")
     ck = out / f".{name}.ckpt" / "checkpoint.json"
-    deadline = time.monotonic() + TIMEOUT_S
-    while not ck.exists():
-        assert p.poll() is None, p.communicate()
-        assert time.monotonic() < deadline, "no checkpoint within the time limit"
-        time.sleep(0.02)
     first = json.loads(ck.read_text())["step"]
     p.send_signal(signal.SIGTERM)
     stdout, stderr = p.communicate(timeout=120)
