@@ -82,6 +82,19 @@ def test_small_and_runs_to_the_end_without_nan(cut):
     assert np.all(np.isfinite(d["stress"]))
 
 
+def test_element_viscous_work_sums_to_the_history_term(cut):
+    """The frames' per-element bulk-viscous work (`w_q`, viscous_J_per_m) is booked by the
+    same trapezoid as the nodes' energy sum, an element deleted at a step taking its last
+    half step: over all elements, deleted ones included, it is the run's viscous term (no
+    far field here). The same terms summed in another order: 1e-9 relative (rounding)."""
+    theta, model, h = cut
+    st = model.state
+    d = st.method
+    assert d["prm"][S.P_FAR_FIELD] == 0.0 and np.all(d["w_q"] >= -1e-12 * st.out[L.O_VISCOUS])
+    assert st.out[L.O_VISCOUS] > 0.0
+    assert np.sum(d["w_q"]) == pytest.approx(st.out[L.O_VISCOUS], rel=1e-9)
+
+
 def test_penetration_below_half_a_seed(cut):
     theta, model, h = cut
     # the issue's bound, half a seed (the engine's health limit too, pen_limit_m of
@@ -369,6 +382,9 @@ def test_run_fem_writes_history_frames_summary(tmp_path):
         e_frame = float(np.sum(mid["hourglass_J_per_m"][:]))
         assert e_frame > 0
         assert abs(e_frame - ((1 - w) * hg[k - 1] + w * hg[k])) <= abs(hg[k] - hg[k - 1]) + 1e-3 * e_frame
+        # the per-element bulk-viscous work (test_element_viscous_work_sums_to_the_history_term)
+        # reaches the frames, every element's (the deleted ones keep what they dissipated)
+        assert mid["viscous_J_per_m"].shape == (m,) and np.sum(last["viscous_J_per_m"][:]) > 0.0
     # the debonding figures of the summary (the solver's arrays) and of the frames (the
     # report's fallback) agree: the frames' float32 positions round the lengths by ~1e-7
     from cfrpcut.analysis.debond import debonding_of_frames

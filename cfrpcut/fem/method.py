@@ -320,6 +320,7 @@ def method_arrays(cm, tz, props: dict, densities: dict, shear: dict, *, kappa_s:
         damp=layer_coefficients(X, quads, phase, EHM, far_field_c),
         eps_fail=np.where(phase == MATRIX, crack_band_failure_strain(
             props["matrix"], np.sqrt(qm.area0), crack_band_m), 0.0),
+        w_q=np.zeros(m),
     )
     assert tuple(d) == S.DATA_FIELDS
     return d, mass
@@ -505,6 +506,7 @@ def frame_of(model: FemModel) -> dict:
         "eps_pl": np.where(ph == MATRIX, d["mstate"][:, 0], 0.0),
         "von_mises_Pa": vm,
         "hourglass_J_per_m": d["e_hg"].copy(),
+        "viscous_J_per_m": d["w_q"].copy(),
         "node_mass_kg": d["m_phys"].copy(),
         "links": links,
         "links_intact": intact,

@@ -130,7 +130,7 @@ DATA_FIELDS = (
     "prm", "wacc", "ist", "r_old", "fe_s", "w_el", "wp_el", "frozen_now",
     "m_in", "sc_edges", "sc_owner", "sc_across", "sc_bond", "sc_ex", "sc_mark", "sc_pair", "sc_g0",
     "sc_ge", "sc_book", "sc_touched", "sc_paired", "sc_nodes", "sc_xref", "sc_act", "sc_vptr",
-    "sc_vlist", "sc_refd", "f_sc", "db_links", "doomed", "damp", "eps_fail",
+    "sc_vlist", "sc_refd", "f_sc", "db_links", "doomed", "damp", "eps_fail", "w_q",
 )
 
 _I_FROZEN_NOW = DATA_FIELDS.index("frozen_now")
@@ -289,14 +289,25 @@ def bulk_pressure(ev, area, area0, rho0, c, b1, b2):
     return q
 
 
+@njit(cache=True, inline="always")
+def _corner_power(fe, e, quads, v):
+    """Σ_a fe[e, a]·v[node a]: the power of element e's corner forces."""
+    r = 0.0
+    for a in range(4):
+        r += fe[e, a, 0] * v[quads[e, a], 0] + fe[e, a, 1] * v[quads[e, a], 1]
+    return r
+
+
 @njit(cache=True, parallel=True)
 def internal_forces(x, v, quads, b, stress, gamma0, k_hg, c_hgv, alive, area, area0, rho0, c_el,
-                    b1, b2, bulk, fe_s, fe_h, fe_q, e_hg, p_hgv, ev, dt, w_el, lchar, part):
+                    b1, b2, bulk, fe_s, fe_h, fe_q, e_hg, p_hgv, ev, dt, w_el, lchar, part, w_q):
     """The three internal-force kinds of every element in one pass (fem.quad.quad_force each):
     fe_s the stress forces, ½dt of their power Σ_a fe_s·v_a added to w_el (the second half of
     the element's stress work), fe_h the hourglass forces
     with e_hg, p_hgv, fe_q the bulk viscosity's (when bulk; its pressure from ε̇v = Σ_a v_a·b_a,
-    the current mean derivatives b of element_update; ε̇v into ev). Kept apart so that each
+    the current mean derivatives b of element_update; ε̇v into ev; w_q the element's
+    bulk-viscous work so far, by the trapezoid of the nodes' energy sum, so that Σ w_q is the
+    history's viscous term less the far field's). Kept apart so that each
     kind has its own work; a deleted element gives zeros. In parallel over blocks of BLOCK
     elements; part (nblocks(m), 1): the least stable step for the physical masses of the live
     elements of each block, lchar/c (× (√(1 + ξ²) − ξ) with bulk viscosity, Abaqus' form,
@@ -308,6 +319,8 @@ def internal_forces(x, v, quads, b, stress, gamma0, k_hg, c_hgv, alive, area, ar
             off = alive[e]
             n0, n1, n2, n3 = quads[e, 0], quads[e, 1], quads[e, 2], quads[e, 3]
             if off <= 0.0:
+                if bulk:     # deleted at this step: its last forces' half step (as the nodes')
+                    w_q[e] += 0.5 * dt * _corner_power(fe_q, e, quads, v)
                 for a in range(4):
                     for c in range(2):
                         fe_s[e, a, c] = 0.0
@@ -333,8 +346,10 @@ def internal_forces(x, v, quads, b, stress, gamma0, k_hg, c_hgv, alive, area, ar
                     dv += v[quads[e, a], 0] * b[e, a, 0] + v[quads[e, a], 1] * b[e, a, 1]
                 ev[e] = dv
                 sq = -bulk_pressure(dv, area[e], area0[e], rho0[e], c_el[e], b1, b2) * off
+                r_q = _corner_power(fe_q, e, quads, v)        # last step's forces
                 store_quad_force(fe_q, e, quad_force(x, v, n0, n1, n2, n3, sq, sq, 0.0, 0.0, 0.0,
                                                      0.0, 0.0, 0.0, 0.0))
+                w_q[e] += 0.5 * dt * (r_q + _corner_power(fe_q, e, quads, v))
             else:
                 ev[e] = 0.0
                 for a in range(4):
@@ -440,7 +455,7 @@ def fem_rhs(x, v, f, active, step, t, dt, out, data):
      prm, wacc, ist, r_old, fe_s, w_el, wp_el, frozen_now,
      m_in, sc_edges, sc_owner, sc_across, sc_bond, sc_ex, sc_mark, sc_pair, sc_g0, sc_ge,
      sc_book, sc_touched, sc_paired, sc_nodes, sc_xref, sc_act, sc_vptr, sc_vlist, sc_refd,
-     f_sc, db_links, doomed, damp, eps_fail) = data
+     f_sc, db_links, doomed, damp, eps_fail, w_q) = data
     n = x.shape[0]
     m = quads.shape[0]
     # 1. tie: slaves follow the master face (positions at n+1, half-step velocities)
@@ -508,7 +523,7 @@ def fem_rhs(x, v, f, active, step, t, dt, out, data):
     part_dt = np.empty((nblocks(m), 1))
     internal_forces(x, v, quads, b, stress, gamma0, k_hg, c_hgv, alive, area, area0, rho0, c_el,
                     prm[P_BULK_Q1], prm[P_BULK_Q2], prm[P_HAS_BULK] > 0.0, fe_s, fe, fe_q, e_hg,
-                    p_hgv, ev, dt, w_el, lchar, part_dt)
+                    p_hgv, ev, dt, w_el, lchar, part_dt, w_q)
     if cnodes.shape[0] > 0:
         # a cohesive element fully damaged at both points (SDEG = 1, last step's update) is
         # removed, as Abaqus does by default for cohesive elements (element deletion at
