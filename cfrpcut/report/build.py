@@ -153,6 +153,19 @@ def _frames_or_none(res):
     return res.frames if len(res.frames) else None
 
 
+def microstructure_group(case) -> str:
+    """A digest of the case's physics less its name and layer offset: cases that share it
+    differ only in where the fibre layers lie (tables.ensemble_table)."""
+    import hashlib
+    import json
+
+    d = case.physics_dict()
+    d.pop("name", None)
+    d["workpiece"].pop("layer_offset_um", None)
+    text = json.dumps(d, sort_keys=True, separators=(",", ":"), allow_nan=False)
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()[:12]
+
+
 def analyse_result(res, alias: str | None = None, status: dict | None = None) -> tuple[dict, dict]:
     """(row of forces.csv, extras for the plots) from a ResultFile. Raises ResultFileError
     if a frame turns out to be corrupted."""
@@ -169,6 +182,8 @@ def analyse_result(res, alias: str | None = None, status: dict | None = None) ->
     row["resolution_um"] = _f(a.get("resolution_um", case.resolution_um if case else None))
     row["scaled_speed_m_per_s"] = _f(s.get("scaled_speed_m_per_s", case.scaled_speed_m_per_s if case else None))
     row["edge_radius_um"] = _f(a.get("edge_radius_um"))
+    row["layer_offset_um"] = _f(a.get("layer_offset_um", case.workpiece.layer_offset_um if case else None))
+    row["microstructure_group"] = microstructure_group(case) if case else None
     if s.get("solver") not in (None, "sph", "fem"):
         notes.append(f"solver: {s.get('solver')} (no physics in this result)")
     elif s.get("complete_physics") is False:
@@ -493,6 +508,9 @@ def build_report(campaign_dir, measured=None, out=None, plots: bool = True, echo
         order = tables.resolution_order_table(forces)
         if len(order):
             files.append(tables.write_csv(order, work / "resolution_order.csv"))
+        ens = tables.ensemble_table(forces)
+        if len(ens):
+            files.append(tables.write_csv(ens, work / "ensemble.csv"))
         skipped = pd.DataFrame(not_done + broken, columns=["alias", "dir", "state", "file", "reason"])
         files.append(tables.write_csv(skipped, work / "cases_not_analysed.csv"))
         figs: dict[str, Any] = {}
@@ -509,7 +527,7 @@ def build_report(campaign_dir, measured=None, out=None, plots: bool = True, echo
                 figs = rp.all_plots(work, forces, extras, speed, meas)
                 files += [p for v in figs.values() for p in (v if isinstance(v, list) else [v]) if p is not None]
         md = render_markdown(root, forces, comparison, claims, speed, merr, not_done, broken, figs, work,
-                             sens, camp_note, order)
+                             sens, camp_note, order, ens)
         (work / "report.md").write_text(md, encoding="utf-8")
         files.append(work / "report.md")
         files = _move_into(work, out_dir, files)
@@ -540,11 +558,11 @@ def _move_into(work: Path, out_dir: Path, files: list[Path]) -> list[Path]:
 
 
 # tables written only in some runs of the report
-_OPTIONAL_TABLES = ("measured_error.csv", "sensitivity.csv", "resolution_order.csv")
+_OPTIONAL_TABLES = ("measured_error.csv", "sensitivity.csv", "resolution_order.csv", "ensemble.csv")
 
 
 def render_markdown(root, forces, comparison, claims, speed, merr, not_done, broken, figs, out_dir,
-                    sens=None, camp_note=None, order=None) -> str:
+                    sens=None, camp_note=None, order=None, ens=None) -> str:
     md = tables.markdown_table
 
     def rel(p):
@@ -589,6 +607,13 @@ def render_markdown(root, forces, comparison, claims, speed, merr, not_done, bro
               "at the same method, dimension and θ.", "",
               md(sens, ["method", "dimension", "theta_deg", "change", "dFc_N_per_mm", "dFc_rel",
                         "dFt_N_per_mm", "dFt_rel", "dFt_sem_N_per_mm"]), ""]
+    if ens is not None and len(ens):
+        L += ["## Over microstructures", "", "Cases that differ only in the layer offset: the mean "
+              "of their steady means, the standard error from the scatter between them, and the rms "
+              "of their own standard errors (`ensemble.csv`).", "",
+              md(ens, ["method", "dimension", "theta_deg", "resolution_um", "n_cases", "Fc_mean_N_per_mm",
+                       "Fc_sem_N_per_mm", "Fc_sem_within_rms_N_per_mm", "Ft_mean_N_per_mm",
+                       "Ft_sem_N_per_mm", "Ft_sem_within_rms_N_per_mm"]), ""]
     if camp_note:
         L += [f"Note: {camp_note}", ""]
     L += ["## Speed against error", "",

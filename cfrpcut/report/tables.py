@@ -24,6 +24,7 @@ RATIO_MIN_FRACTION = 0.05
 FORCE_COLUMNS: dict[str, str] = {
     "alias": "", "dir": "", "file": "", "method": "", "dimension": "", "theta_deg": "deg",
     "resolution_um": "um", "scaled_speed_m_per_s": "m/s",
+    "layer_offset_um": "um", "microstructure_group": "",
     "Fc_mean_N_per_mm": "N/mm", "Fc_std_N_per_mm": "N/mm", "Fc_sem_N_per_mm": "N/mm",
     "Ft_mean_N_per_mm": "N/mm", "Ft_std_N_per_mm": "N/mm", "Ft_sem_N_per_mm": "N/mm",
     "steady_n_blocks": "", "steady": "", "force_source": "",
@@ -307,6 +308,41 @@ def resolution_order_table(forces: pd.DataFrame) -> pd.DataFrame:
                          "extrapolated_N_per_mm": o["f_ext"], "gci_fine": o["gci_fine"],
                          "kind": o["kind"]})
     return pd.DataFrame(rows)
+
+
+# ------------------------------------------------------------------------------ ensembles
+def ensemble_table(forces: pd.DataFrame) -> pd.DataFrame:
+    """Statistics over microstructures (campaigns/fem-seed-offsets.yaml): one row per group of
+    cases whose physics differ only in the layer offset (`microstructure_group`) and that
+    holds at least two offsets. Per force: the mean over the cases of their steady means, the
+    standard deviation between the cases (n − 1), its standard error std/√n, and the root
+    mean square of the cases' own standard errors (the noise within a run, to set beside the
+    scatter between microstructures). Empty when no group qualifies."""
+    rows = []
+    if "microstructure_group" not in forces or not forces["microstructure_group"].notna().any():
+        return pd.DataFrame(rows)
+    for _, g in forces[forces["microstructure_group"].notna()].groupby("microstructure_group", sort=False):
+        if g["layer_offset_um"].nunique() < 2:
+            continue
+        g = g.sort_values("layer_offset_um", kind="stable")
+        first = g.iloc[0]
+        n = len(g)
+        row = {k: first[k] for k in ("method", "dimension", "theta_deg", "resolution_um",
+                                     "scaled_speed_m_per_s")}
+        row.update(n_cases=n, layer_offsets_um=" ".join(f"{v:g}" for v in g["layer_offset_um"]),
+                   aliases=" ".join(g["alias"]))
+        for comp in ("Fc", "Ft"):
+            v = g[f"{comp}_mean_N_per_mm"].to_numpy(np.float64)
+            sd = float(np.std(v, ddof=1))
+            row[f"{comp}_mean_N_per_mm"] = float(np.mean(v))
+            row[f"{comp}_std_between_N_per_mm"] = sd
+            row[f"{comp}_sem_N_per_mm"] = sd / math.sqrt(n)
+            row[f"{comp}_sem_within_rms_N_per_mm"] = float(np.sqrt(np.mean(
+                g[f"{comp}_sem_N_per_mm"].to_numpy(np.float64) ** 2)))
+        rows.append(row)
+    out = pd.DataFrame(rows)
+    return out.sort_values(["method", "dimension", "theta_deg", "resolution_um"], kind="stable",
+                           ignore_index=True) if len(out) else out
 
 
 # ----------------------------------------------------------------------------- sensitivity
