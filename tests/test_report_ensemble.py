@@ -38,6 +38,10 @@ def test_ensemble_of_three_offsets_and_groups_left_out():
     assert r["Fc_sem_within_rms_N_per_mm"] == pytest.approx(math.sqrt(0.03), rel=1e-12)
     assert r["Ft_std_between_N_per_mm"] == 0.0 and r["Ft_sem_within_rms_N_per_mm"] == pytest.approx(0.1)
     assert len(tables.ensemble_table(tables.forces_frame(rows[3:]))) == 0
+    # a case without a steady mean is left out of that force's statistics, and counted
+    rows[1]["Ft_mean_N_per_mm"] = math.nan
+    r = tables.ensemble_table(tables.forces_frame(rows)).iloc[0]
+    assert (r["Fc_n"], r["Ft_n"]) == (3, 2) and r["Ft_mean_N_per_mm"] == 1.0
 
 
 def test_microstructure_group_ignores_the_name_and_the_offset_only():

@@ -314,7 +314,8 @@ def resolution_order_table(forces: pd.DataFrame) -> pd.DataFrame:
 def ensemble_table(forces: pd.DataFrame) -> pd.DataFrame:
     """Statistics over microstructures (campaigns/fem-seed-offsets.yaml): one row per group of
     cases whose physics differ only in the layer offset (`microstructure_group`) and that
-    holds at least two offsets. Per force: the mean over the cases of their steady means, the
+    holds at least two offsets. Per force, over the cases with a steady mean (their number
+    `Fc_n`, `Ft_n`): the mean of their steady means, the
     standard deviation between the cases (n − 1), its standard error std/√n, and the root
     mean square of the cases' own standard errors (the noise within a run, to set beside the
     scatter between microstructures). Empty when no group qualifies."""
@@ -333,12 +334,15 @@ def ensemble_table(forces: pd.DataFrame) -> pd.DataFrame:
                    aliases=" ".join(g["alias"]))
         for comp in ("Fc", "Ft"):
             v = g[f"{comp}_mean_N_per_mm"].to_numpy(np.float64)
-            sd = float(np.std(v, ddof=1))
-            row[f"{comp}_mean_N_per_mm"] = float(np.mean(v))
+            ok = np.isfinite(v)                 # a case without a steady mean is left out
+            k = int(ok.sum())
+            sd = float(np.std(v[ok], ddof=1)) if k >= 2 else math.nan
+            row[f"{comp}_n"] = k
+            row[f"{comp}_mean_N_per_mm"] = float(np.mean(v[ok])) if k else math.nan
             row[f"{comp}_std_between_N_per_mm"] = sd
-            row[f"{comp}_sem_N_per_mm"] = sd / math.sqrt(n)
-            row[f"{comp}_sem_within_rms_N_per_mm"] = float(np.sqrt(np.mean(
-                g[f"{comp}_sem_N_per_mm"].to_numpy(np.float64) ** 2)))
+            row[f"{comp}_sem_N_per_mm"] = sd / math.sqrt(k) if k >= 2 else math.nan
+            sem = g[f"{comp}_sem_N_per_mm"].to_numpy(np.float64)[ok]
+            row[f"{comp}_sem_within_rms_N_per_mm"] = float(np.sqrt(np.mean(sem ** 2))) if k else math.nan
         rows.append(row)
     out = pd.DataFrame(rows)
     return out.sort_values(["method", "dimension", "theta_deg", "resolution_um"], kind="stable",
