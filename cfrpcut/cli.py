@@ -242,11 +242,12 @@ def result_lines(s: dict) -> list[str]:
                      f"{_yes(s.get('recovery_converged'))}")
     else:
         lines.append("  bouncing back: not measured (no frame had its measuring window on machined material)")
-    entry = num("damage_depth_entry_um")
-    at_entry = (f"; {entry:.1f} µm where the tool entered, not counted" if entry > num("damage_depth_um")
-                else "")  # NaN compares False: no entry figure, no clause
+    # the damage left out of the depth, where it is the deeper (NaN compares False: no clause)
+    apart = "".join(f"; {num(k):.1f} µm {where}, not counted" for k, where in (
+        ("damage_depth_entry_um", "where the tool entered"),
+        ("damage_depth_far_end_um", "at the fixed far end")) if num(k) > num("damage_depth_um"))
     lines.append(f"  damage depth {num('damage_depth_um'):.1f} µm below the cutting plane "
-                 f"({s.get('damage_depth_kind', 'damaged material')}{at_entry})")
+                 f"({s.get('damage_depth_kind', 'damaged material')}{apart})")
     if "debond_longest_um" in s:
         lines.append(f"  elements deleted down to {num('failed_element_depth_um'):.1f} µm below the cutting plane; "
                      f"debonds down to {num('debond_depth_um'):.1f} µm, the longest {num('debond_longest_um'):.1f} "

@@ -202,6 +202,12 @@ def test_result_lines_say_what_the_run_found():
     assert lines[3] == ("  damage depth 28.9 µm below the cutting plane (deleted elements and "
                         "damaged interfaces)")
     assert len(lines) == 4
+    # damage left out of the depth is named where it is the deeper, not where it is shallower
+    assert result_lines(_summary(damage_depth_entry_um=31.0, damage_depth_far_end_um=12.0))[3] == (
+        "  damage depth 28.9 µm below the cutting plane (deleted elements and damaged interfaces; "
+        "31.0 µm where the tool entered, not counted)")
+    assert result_lines(_summary(damage_depth_entry_um=31.0, damage_depth_far_end_um=40.0))[3].endswith(
+        "31.0 µm where the tool entered, not counted; 40.0 µm at the fixed far end, not counted)")
     fem = result_lines(_summary(failed_element_depth_um=13.5, debond_depth_um=55.0, debond_longest_um=99.0,
                                 debonded_length_um=404.4))
     assert fem[4] == ("  elements deleted down to 13.5 µm below the cutting plane; debonds down to 55.0 µm, "

@@ -324,8 +324,11 @@ def test_damage_depth():
     assert damage_depth_um(pos, damaged, bulk, -10.0, 0.5) == pytest.approx(12.0)
     assert damage_depth_um(pos, np.zeros_like(damaged), bulk, -10.0, 0.5) == 0.0
     # split at x = 5 (the damaged column lies at x < 5): all of it is before the cut's start
-    assert damage_depths_um(pos, damaged, bulk, -10.0, 0.5, 5.0) == pytest.approx((0.0, 12.0))
-    assert damage_depths_um(pos, damaged, bulk, -10.0, 0.5, 0.0) == pytest.approx((12.0, 0.0))
+    assert damage_depths_um(pos, damaged, bulk, -10.0, 0.5, 5.0) == pytest.approx((0.0, 12.0, 0.0))
+    assert damage_depths_um(pos, damaged, bulk, -10.0, 0.5, 0.0) == pytest.approx((12.0, 0.0, 0.0))
+    # a far end at x = 4 (the column's centres at 0.5 … 4.5): the one at 4.5 is there, not in the cut
+    assert damage_depths_um(pos, damaged, bulk, -10.0, 0.5, 0.0, 4.0) == pytest.approx((12.0, 0.0, 12.0))
+    assert damage_depths_um(pos, damaged, bulk, -10.0, 0.5, 0.0, 0.0) == pytest.approx((0.0, 0.0, 12.0))
 
 
 def test_measure_from_a_result_frame_matches_arrays():
@@ -414,7 +417,8 @@ def test_damage_at_the_entry_face_is_reported_apart_from_the_cut():
     assert pos[entry, 0] < x_cut <= pos[cut, 0]
     dmg[[entry, cut]] = 1.0
     fr = {"position_m": pos * 1e-6, "damage": dmg}
-    in_cut, at_entry = damage_depths_sph_frame(fr, ATTRS)
+    in_cut, at_entry, at_far_end = damage_depths_sph_frame(fr, ATTRS)
+    assert at_far_end == 0.0  # ATTRS has no workpiece length: no far end
     # the particle's material reaches half a spacing below its centre
     assert in_cut == pytest.approx(TOOL_Y - (pos[cut, 1] - 0.5 * S), abs=1e-9)
     assert at_entry == pytest.approx(TOOL_Y - (pos[entry, 1] - 0.5 * S), abs=1e-9)
@@ -522,3 +526,47 @@ def test_anchor_from_frame_0_ignores_a_fragment_fallen_below_the_workpiece():
     mon.observe(fr0)
     mon.observe(fr1)
     assert mon.records[-1].surface.bouncing_back_um == pytest.approx(bb, abs=0.05 * S)
+
+
+def test_damage_next_to_the_fixed_far_end_is_reported_apart_from_the_cut():
+    """A damaged particle in the fixed far-end layer or within FAR_END_REACH spacings of it
+    (a boundary artefact: docs/analysis.md "Damage depth") sets the far-end depth, not the
+    damage depth; one just before that band is in the cut. The band: the workpiece length less
+    the fixed layer and FAR_END_REACH resolutions."""
+    from cfrpcut.analysis.surface import FAR_END_REACH, damage_depths_sph_frame, far_end_x_um
+
+    pos = workpiece(TOOL_Y + 2.0)  # material to x = 120
+    attrs = {**ATTRS, "workpiece_length_um": 120.0, "fixed_far_end_um": 3.0 * S}
+    x_far = far_end_x_um(attrs)
+    assert x_far == pytest.approx(120.0 - 3.0 * S - FAR_END_REACH * S)
+    assert far_end_x_um({**attrs, "fixed_far_end_um": 0.0}) == pytest.approx(120.0 - FAR_END_REACH * S)
+    dmg = np.zeros(pos.shape[0])
+    far = np.argmin(np.abs(pos[:, 0] - 119.5) + np.abs(pos[:, 1] - (TOOL_Y - 15.5)))  # in the fixed layer
+    near = np.argmin(np.abs(pos[:, 0] - (x_far - 0.5)) + np.abs(pos[:, 1] - (TOOL_Y - 4.5)))
+    assert pos[near, 0] < x_far <= pos[far, 0]
+    dmg[[far, near]] = 1.0
+    in_cut, at_entry, at_far_end = damage_depths_sph_frame({"position_m": pos * 1e-6, "damage": dmg}, attrs)
+    assert in_cut == pytest.approx(TOOL_Y - (pos[near, 1] - 0.5 * S), abs=1e-9)
+    assert at_far_end == pytest.approx(TOOL_Y - (pos[far, 1] - 0.5 * S), abs=1e-9)
+    assert at_entry == 0.0
+
+
+def test_scene_records_the_fixed_far_end_layer():
+    """SPH: `method.fixed_layers` spacings at x = x1 are fixed (sph.particles); FEM fixes the
+    face's nodes alone."""
+    from cfrpcut.config import validate_case
+    from cfrpcut.scene.zones import build_scene
+
+    base = {"version": 1, "dimension": 2, "cut": {"length_um": 20.0}}
+    sph = build_scene(validate_case({**base, "method": {"kind": "sph", "spacing_um": 1.5, "fixed_layers": 4}}))
+    fem = build_scene(validate_case({**base, "method": {"kind": "fem"}}))
+    assert sph.summary()["fixed_far_end_um"] == pytest.approx(6.0)
+    assert fem.summary()["fixed_far_end_um"] == 0.0
+    # the particles fixed at the far end are those within it
+    from cfrpcut.sph.particles import scene_particles
+
+    p = scene_particles(sph, spacing_um=1.5, fixed_layers=4, densities={"matrix": 1.0, "fibre": 1.0, "ehm": 1.0})
+    x_um, y_um = p.x[:, 0] * 1e6, p.x[:, 1] * 1e6
+    above_bottom = y_um > sph.workpiece.y0 + 6.0
+    far = x_um > sph.workpiece.x1 - sph.fixed_far_end_um
+    assert np.array_equal(p.fixed[above_bottom, 0], far[above_bottom]) and far.any()

@@ -111,7 +111,7 @@ def test_run_measures_fields():
     from cfrpcut.analysis.monitor import FrameRecord
     for k, tx in enumerate(np.arange(0.0, 40.0, 2.0)):
         s = _surface(-1.5 - 0.5 * math.exp(-tx / 3.0), valid=tx >= 10.0)
-        mon.records.append(FrameRecord(100 * k, tx, s, 3.0 + 0.1 * k, 7.5))
+        mon.records.append(FrameRecord(100 * k, tx, s, 3.0 + 0.1 * k, 7.5, 2.5))
     x = np.arange(0.0, 60.0, DX)
     hist = {"tool_displacement_m": x * 1e-6, "Fc_N_per_mm": np.ones(x.size)}
     out = run_measures(mon, hist, SteadyRule(P, TR), {"step": 1234, "travel_um": 42.0}, True)
@@ -127,7 +127,7 @@ def test_run_measures_fields():
     assert out["recovery_converged"] is True and out["steady_forces"] is True and out["steady"] is True
     assert out["steady_rel_diff"] == 0.0  # a constant Fc: the two blocks' means are equal
     assert out["damage_depth_um"] == pytest.approx(3.0 + 0.1 * 19)
-    assert out["damage_depth_entry_um"] == 7.5
+    assert out["damage_depth_entry_um"] == 7.5 and out["damage_depth_far_end_um"] == 2.5
     assert out["damage_depth_kind"] == "damaged bulk particles"
     assert out["stopped_when_steady"] and out["stop_step"] == 1234 and out["stop_travel_um"] == 42.0
     # the surface still moving: forces steady, the run is not
@@ -247,7 +247,7 @@ def test_stop_waits_for_the_recovery_where_measured():
 
     def measure(fr):
         k = len(mon.records)
-        return _surface(0.0 if k >= n_conv - 1 else -5.0 + k), (0.0, 0.0)
+        return _surface(0.0 if k >= n_conv - 1 else -5.0 + k), (0.0, 0.0, 0.0)
 
     mon = SurfaceMonitor(measure, {"tool_start_um": np.array([0.0, 0.0])})
     travel = []
@@ -276,7 +276,7 @@ def test_stop_check_is_validated():
 # ------------------------------------------------------------------- the solvers' /summary
 SUMMARY_FIELDS = ("bouncing_back_um", "actual_depth_of_cut_um", "surface_measured", "surface_frames_measured",
                   "surface_window_um", "surface_at_travel_um", "recovery_converged", "damage_depth_um",
-                  "damage_depth_entry_um",
+                  "damage_depth_entry_um", "damage_depth_far_end_um",
                   "damage_depth_kind", "steady_forces", "steady_rel_diff", "steady", "stop_when_steady",
                   "stopped_when_steady")
 

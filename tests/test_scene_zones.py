@@ -22,7 +22,8 @@ def make_case(dimension=2, theta=0.0, method="sph", **over):
     wp = SimpleNamespace(fibre_orientation_deg=theta, fibre_diameter_um=D, fibre_volume_fraction=vf,
                          layer_offset_um=0.0, micro_zone_depth_um=rules.micro_zone_depth_um(theta, depth),
                          ahead_um=30.0, ehm_depth_um=30.0, ehm_element_size_um=10.0)
-    m = SimpleNamespace(kind=method, spacing_um=1.0 if dimension == 2 else 0.5, seed_um=1.0 if dimension == 2 else 0.5)
+    m = SimpleNamespace(kind=method, spacing_um=1.0 if dimension == 2 else 0.5, seed_um=1.0 if dimension == 2 else 0.5,
+                        fixed_layers=3)
     case = SimpleNamespace(dimension=dimension, tool=tool, cut=cut, workpiece=wp, method=m)
     for path, value in over.items():
         block, name = path.split("__")
@@ -166,6 +167,7 @@ def test_plain_numbers_constructor_matches_from_case():
         depth_um=15.0, cut_length_um=case.cut.length_um, start_gap_um=2.0, micro_zone_depth_um=30.0,
         ahead_um=30.0, ehm_depth_um=30.0, edge_radius_um=5.0, rake_deg=25.0, clearance_deg=10.0,
         rake_face_length_um=60.0, flank_face_length_um=60.0, resolution_um=1.0, ramp_um=3.0,
+        fixed_far_end_um=3.0,
     )
     assert a.summary() == b.summary()
 

@@ -33,20 +33,21 @@ FEM_DAMAGE_KIND = "deleted elements and damaged interfaces"  # surface.damage_de
 @dataclass(frozen=True)
 class FrameRecord:
     """One frame's numbers (µm): the tool's lowest point x, the surface measurement and the
-    damage depth in the cut and at the entry (`surface.damage_depths_um`; NaN when not
-    measured)."""
+    damage depth in the cut, at the entry and at the far end (`surface.damage_depths_um`; NaN
+    when not measured)."""
 
     step: int
     tool_x_um: float
     surface: sf.SurfaceMeasure | None
     damage_depth_um: float
     damage_depth_entry_um: float = float("nan")
+    damage_depth_far_end_um: float = float("nan")
 
 
 @dataclass
 class SurfaceMonitor:
     """Measures each frame written (`observe`). measure(frame) -> (SurfaceMeasure, (damage
-    depth in the cut, at the entry) µm); errors of a measurement (e.g. a NaN frame) are kept
+    depth in the cut, at the entry, at the far end) µm); errors of a measurement (e.g. a NaN frame) are kept
     as a note, not raised."""
 
     measure: object
@@ -60,11 +61,11 @@ class SurfaceMonitor:
     def observe(self, frame) -> None:
         try:
             tool_x = sf.tool_x_of_frame_um(frame, self.scene)
-            m, (dd, de) = self.measure(frame)
+            m, (dd, de, df) = self.measure(frame)
         except (KeyError, ValueError, IndexError) as e:  # a NaN frame, a frame without a field
-            tool_x, m, dd, de = float("nan"), None, float("nan"), float("nan")
+            tool_x, m, dd, de, df = float("nan"), None, float("nan"), float("nan"), float("nan")
             self.note = f"surface not measured on a frame: {type(e).__name__}: {' '.join(str(e).split())}"
-        self.records.append(FrameRecord(int(frame.get("step", -1)), tool_x, m, float(dd), float(de)))
+        self.records.append(FrameRecord(int(frame.get("step", -1)), tool_x, m, float(dd), float(de), float(df)))
 
     def valid(self) -> list:
         return [r for r in self.records if r.surface is not None and r.surface.valid]
@@ -245,6 +246,7 @@ def run_measures(monitor: SurfaceMonitor | None, history: dict, rule: SteadyRule
         dd = monitor.records[-1].damage_depth_um
         out["damage_depth_um"] = dd
         out["damage_depth_entry_um"] = monitor.records[-1].damage_depth_entry_um
+        out["damage_depth_far_end_um"] = monitor.records[-1].damage_depth_far_end_um
         out["damage_depth_kind"] = monitor.damage_kind
         # damage within one spacing of the micro zone's bottom: the depth is then bounded by the
         # zone, and the EHM below (which cannot fail) may shape the cut — at 90° a 30 µm zone

@@ -57,6 +57,10 @@ EHM_PHASE = 2
 #: nodes torn off with a chip do not make it workpiece, nor a few ploughed-under chip
 #: nodes a lifted layer chip
 UNCUT_RUN_FRACTION = 0.5
+#: resolutions next to the fixed far end whose damage is not the cut's (`far_end_x_um`): an
+#: SPH particle within one kernel support (2h = 2.6 spacings at h = 1.3) of a fixed particle
+#: takes part of its stress from it; for FEM, the element layers beside the fixed face
+FAR_END_REACH = 3.0
 
 
 # --- connectivity -----------------------------------------------------------------------
@@ -425,23 +429,29 @@ def damage_depth_um(pos_um, damaged, bulk, cutting_plane_y_um: float, offset_um:
 
 
 def damage_depths_um(pos_um, damaged, bulk, cutting_plane_y_um: float, offset_um: float,
-                     cut_start_x_um: float) -> tuple[float, float]:
-    """(in the cut, at the entry): `damage_depth_um` of the nodes at x ≥ cut_start_x_um, and
-    of those before it, where the tool entered the workpiece (`cut_start_um`)."""
+                     cut_start_x_um: float, far_end_x_um: float = math.inf) -> tuple[float, float, float]:
+    """(in the cut, at the entry, at the far end): `damage_depth_um` of the nodes at
+    cut_start_x_um ≤ x < far_end_x_um; of those before cut_start_x_um, where the tool entered
+    the workpiece (`cut_start_um`); and of those at or past far_end_x_um, next to the fixed far
+    end (`far_end_x_um`)."""
     pos = np.asarray(pos_um, dtype=np.float64)
+    damaged = np.asarray(damaged, bool)
     entry = pos[:, 0] < cut_start_x_um
-    return (damage_depth_um(pos, np.asarray(damaged, bool) & ~entry, bulk, cutting_plane_y_um, offset_um),
-            damage_depth_um(pos, np.asarray(damaged, bool) & entry, bulk, cutting_plane_y_um, offset_um))
+    far = pos[:, 0] >= far_end_x_um
+    return tuple(damage_depth_um(pos, damaged & m, bulk, cutting_plane_y_um, offset_um)
+                 for m in (~entry & ~far, entry, far))
 
 
 def deleted_element_depths_um(start_pos_um, elements, deleted, cutting_plane_y_um: float,
-                              cut_start_x_um: float) -> tuple[float, float]:
-    """(in the cut, at the entry): `damage_depths_um` of every node of the deleted elements at
-    its start position (where the failed matrix and fibre were; FEM's failed-element depth)."""
+                              cut_start_x_um: float, far_end_x_um: float = math.inf) -> tuple[float, float, float]:
+    """`damage_depths_um` (in the cut, at the entry, at the far end) of every node of the
+    deleted elements at its start position (where the failed matrix and fibre were; FEM's
+    failed-element depth)."""
     pos = np.asarray(start_pos_um, dtype=np.float64)
     nodes = np.zeros(pos.shape[0], bool)
     nodes[np.unique(np.asarray(elements)[np.asarray(deleted, bool)])] = True
-    return damage_depths_um(pos, nodes, np.ones_like(nodes), cutting_plane_y_um, 0.0, cut_start_x_um)
+    return damage_depths_um(pos, nodes, np.ones_like(nodes), cutting_plane_y_um, 0.0, cut_start_x_um,
+                            far_end_x_um)
 
 
 def cut_start_um(scene_attrs) -> float:
@@ -450,6 +460,21 @@ def cut_start_um(scene_attrs) -> float:
     only the material after it: at the entry face the tool's first impact at the scaled speed
     can fail an isolated particle far below the cut (docs/analysis.md "Damage depth")."""
     return float(scene_attrs["tool_contact_x_um"]) + float(scene_attrs["depth_um"])
+
+
+def far_end_x_um(scene_attrs) -> float:
+    """Where the material next to the workpiece's fixed far end begins (µm): the far face less
+    the fixed layer (`fixed_far_end_um`: SPH `method.fixed_layers` spacings, FEM 0, the face's
+    nodes) and FAR_END_REACH resolutions. The damage depth leaves that material out: a fixed
+    particle moves only with the tool's push through its neighbours, and in the 0° SPH runs at
+    1 and 1.25 µm one failed in the last frame 13 µm under the cutting plane, 35 µm ahead of
+    the tool, while the cut's damage reached 10 µm (docs/analysis.md "Damage depth"). +inf
+    when the attributes have no `workpiece_length_um`."""
+    if "workpiece_length_um" not in scene_attrs:
+        return math.inf
+    fixed = float(scene_attrs.get("fixed_far_end_um", 0.0))
+    return (float(scene_attrs["workpiece_length_um"]) - fixed
+            - FAR_END_REACH * float(scene_attrs["resolution_um"]))
 
 
 # --- adapters for result frames (docs/results-format.md) --------------------------------
@@ -522,18 +547,18 @@ def _sph_frame_arrays(frame, scene_attrs, select=None, anchor=None):
     return pos, alive, s, anchor
 
 
-def damage_depths_sph_frame(frame, scene_attrs, select=None, anchor=None) -> tuple[float, float]:
-    """`damage_depths_um` (in the cut, at the entry) of one SPH result frame: particles whose
-    `damage` exceeds DAMAGE_THRESHOLD, in the bulk (linked to the anchor as in
+def damage_depths_sph_frame(frame, scene_attrs, select=None, anchor=None) -> tuple[float, float, float]:
+    """`damage_depths_um` (in the cut, at the entry, at the far end) of one SPH result frame:
+    particles whose `damage` exceeds DAMAGE_THRESHOLD, in the bulk (linked to the anchor as in
     `measure_sph_frame`), offset ½ spacing, below `cutting_plane_y_um`, split at
-    `cut_start_um`. NaN when the frame has no damage field."""
+    `cut_start_um` and `far_end_x_um`. NaN when the frame has no damage field."""
     if "damage" not in frame:
-        return float("nan"), float("nan")
+        return float("nan"), float("nan"), float("nan")
     pos, alive, s, anchor = _sph_frame_arrays(frame, scene_attrs, select, anchor)
     bulk = connected_to(link_components(pos, LINK_FACTOR * s, alive), anchor)
     damaged = np.asarray(frame["damage"], dtype=np.float64) > DAMAGE_THRESHOLD
     return damage_depths_um(pos, damaged, bulk, float(scene_attrs["cutting_plane_y_um"]), 0.5 * s,
-                            cut_start_um(scene_attrs))
+                            cut_start_um(scene_attrs), far_end_x_um(scene_attrs))
 
 
 def fem_links(frame, extra_elements, extra_alive):
@@ -578,8 +603,9 @@ def measure_fem_frame(frame, scene, scene_attrs, extra_elements=None, extra_aliv
 
 
 def damage_depths_fem_frame(frame, scene_attrs, extra_elements=None, extra_alive=None,
-                            element_alive0=None, anchor=None) -> tuple[float, float]:
-    """`damage_depths_um` (in the cut, at the entry; split at `cut_start_um`) of one FEM result
+                            element_alive0=None, anchor=None) -> tuple[float, float, float]:
+    """`damage_depths_um` (in the cut, at the entry, at the far end; split at `cut_start_um`
+    and `far_end_x_um`) of one FEM result
     frame, offset 0: the bulk nodes (connectivity as in
     `measure_fem_frame`) that belong to a deleted element or whose `damage` (the cohesive SDEG
     of interface nodes) exceeds DAMAGE_THRESHOLD; in FEM failed material is deleted (matrix at
@@ -598,4 +624,4 @@ def damage_depths_fem_frame(frame, scene_attrs, extra_elements=None, extra_alive
     if "damage" in frame:
         damaged |= np.asarray(frame["damage"], dtype=np.float64) > DAMAGE_THRESHOLD
     return damage_depths_um(pos, damaged, bulk, float(scene_attrs["cutting_plane_y_um"]), 0.0,
-                            cut_start_um(scene_attrs))
+                            cut_start_um(scene_attrs), far_end_x_um(scene_attrs))

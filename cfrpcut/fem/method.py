@@ -460,14 +460,15 @@ def debonded_length_m(model: FemModel) -> float:
 def failed_element_depths_um(model: FemModel) -> tuple[float, float]:
     """(in the cut, at the entry): `surface.deleted_element_depths_um` of the elements deleted in
     the run (by their criterion; not the clipped ones): where the failed matrix and fibre were,
-    the FEM figure the paper sets against the SPH damage depth."""
-    from cfrpcut.analysis.surface import cut_start_um, deleted_element_depths_um
-    d, scene = model.state.method, model.scene
+    the FEM figure the paper sets against the SPH damage depth. Elements at the fixed far end
+    count in neither (`damage_depth_far_end_um` covers them: deleted elements are damage)."""
+    from cfrpcut.analysis.surface import cut_start_um, deleted_element_depths_um, far_end_x_um
+    d, attrs = model.state.method, model.scene.summary()
     deleted = d["alive"] <= 0.0
     if model.clipped is not None:
         deleted &= ~model.clipped
-    return deleted_element_depths_um(model.mesh.nodes_um, d["quads"], deleted, scene.cutting_plane_y_um,
-                                     cut_start_um(scene.summary()))
+    return deleted_element_depths_um(model.mesh.nodes_um, d["quads"], deleted, model.scene.cutting_plane_y_um,
+                                     cut_start_um(attrs), far_end_x_um(attrs))[:2]
 
 
 def surface_links(model: FemModel) -> tuple[np.ndarray, np.ndarray]:

@@ -288,6 +288,7 @@ def analyse_result(res, alias: str | None = None, status: dict | None = None) ->
     row["damage_depth_kind"] = ((s.get("damage_depth_kind") or "summary") if np.isfinite(row["damage_depth_um"])
                                 else None)
     row["damage_depth_entry_um"] = _f(s.get("damage_depth_entry_um"))
+    row["damage_depth_far_end_um"] = _f(s.get("damage_depth_far_end_um"))
     for k in ("failed_element_depth_um", "debond_longest_um", "debond_depth_um"):  # FEM only
         row[k] = _f(s.get(k))
     row["chip_morphology"] = s.get("chip_morphology")
@@ -361,7 +362,8 @@ def _frames_sph(res, row, last, notes) -> None:
     if not np.isfinite(row["damage_depth_um"]):
         if "damage" in last:
             from cfrpcut.analysis.monitor import SPH_DAMAGE_KIND
-            row["damage_depth_um"], row["damage_depth_entry_um"] = surface.damage_depths_sph_frame(
+            (row["damage_depth_um"], row["damage_depth_entry_um"],
+             row["damage_depth_far_end_um"]) = surface.damage_depths_sph_frame(
                 last, a, anchor=anchor0)
             row["damage_depth_kind"] = SPH_DAMAGE_KIND
         else:
@@ -403,7 +405,8 @@ def _frames_fem(res, row, last, notes) -> None:
     y_cut = float(a["cutting_plane_y_um"])
     if not np.isfinite(row["damage_depth_um"]):
         from cfrpcut.analysis.monitor import FEM_DAMAGE_KIND
-        row["damage_depth_um"], row["damage_depth_entry_um"] = surface.damage_depths_fem_frame(
+        (row["damage_depth_um"], row["damage_depth_entry_um"],
+         row["damage_depth_far_end_um"]) = surface.damage_depths_fem_frame(
             last, a, element_alive0=first.get("element_alive"), anchor=anchor0)
         row["damage_depth_kind"] = FEM_DAMAGE_KIND
         notes.append("FEM damage depth and surface from the frames, without the cohesive/tie links")

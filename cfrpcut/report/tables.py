@@ -31,6 +31,7 @@ FORCE_COLUMNS: dict[str, str] = {
     "bouncing_back_um": "um", "bouncing_back_mean_um": "um", "bouncing_back_std_um": "um",
     "actual_depth_of_cut_um": "um", "recovery_converged": "",
     "edge_radius_um": "um", "damage_depth_um": "um", "damage_depth_kind": "", "damage_depth_entry_um": "um",
+    "damage_depth_far_end_um": "um",
     "failed_element_depth_um": "um", "debond_longest_um": "um", "debond_depth_um": "um",
     "chip_morphology": "", "chip_largest_fraction": "", "chip_n_fragments": "",
     "run_time_s": "s", "n_nodes": "", "n_steps": "",
