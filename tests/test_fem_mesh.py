@@ -13,12 +13,13 @@ from cfrpcut.materials import data
 SEED = 1.0
 LENGTH, DEPTH = 80.0, 24.0          # µm: several layers and top/bottom crossings at every θ
 OFFSET = 0.3                        # µm: a generic layer offset (not aligned with anything)
+CUT = -10.4                         # µm: a cutting plane on no interface and no seed multiple
 REPORTED = {}
 
 
 @pytest.fixture(scope="module")
 def meshes():
-    return {th: fm.micro_zone_mesh(th, LENGTH, DEPTH, SEED, OFFSET) for th in range(0, 180, 5)}
+    return {th: fm.micro_zone_mesh(th, LENGTH, DEPTH, SEED, OFFSET, cut_plane_y_um=CUT) for th in range(0, 180, 5)}
 
 
 @pytest.mark.parametrize("theta", list(range(0, 180, 5)))
@@ -172,8 +173,30 @@ def _passes(m, strict):
 def test_structured_meshes_pass_for_every_layer_offset(theta):
     # the offset moves interfaces onto the top, the bottom and the zone's ends: no sliver
     for off in np.linspace(0.0, 12.5, 26):
-        ok, r = _passes(fm.micro_zone_mesh(theta, 40.0, 24.0, SEED, off), theta in (0, 45, 90, 135))
+        ok, r = _passes(fm.micro_zone_mesh(theta, 40.0, 24.0, SEED, off, cut_plane_y_um=CUT),
+                        theta in (0, 45, 90, 135))
         assert ok, (off, r)
+
+
+@pytest.mark.parametrize("theta", [0, 30, 45, 90, 135, 150])
+@pytest.mark.parametrize("seed", [1.0, 2.0, 1.5])
+def test_the_cutting_plane_is_a_node_row_of_the_structured_meshes(theta, seed):
+    """For every layer offset (and seeds whose rows from the top miss the plane: 24 µm and
+    10.4 µm are multiples of none of them): a row of nodes lies on the plane, so the tool's
+    lowest point travels along element edges. At θ = 0 the exception is an interface within
+    half a seed of the plane (a sliver row otherwise): the nearest row is then that
+    interface's, less than half a seed away."""
+    for off in np.linspace(0.0, 12.5, 51):
+        m = fm.micro_zone_mesh(theta, 40.0, 24.0, seed, off, cut_plane_y_um=CUT)
+        d = float(np.min(np.abs(m.nodes_um[:, 1] - CUT)))
+        assert m.info["cut_plane_row_distance_um"] == pytest.approx(d, abs=1e-12)
+        near = [v for v in fm.interface_values(-24.0 - 12.5, 0.0, off, 7.5, 12.5) if abs(v - CUT) < 0.5 * seed]
+        if theta == 0 and near:
+            assert d == pytest.approx(min(abs(v - CUT) for v in near), abs=1e-12) and d < 0.5 * seed
+        else:
+            assert d < 1e-12, (off, d)
+    # without a plane the rows are one seed apart from the top (the meshes before the plane)
+    assert fm.micro_zone_mesh(theta, 40.0, 24.0, seed, 0.3).info["cut_plane_row_distance_um"] is None
 
 
 @pytest.mark.parametrize("theta,off", [(5, 6.0), (20, 11.9), (170, 3.3)])

@@ -28,6 +28,14 @@ Three meshers, chosen by θ (``micro_zone_mesh`` dispatches):
   is ``mesh.phase_at``. The box ends are moved outward (never inward) where an interface
   would meet the top or bottom within a seed of a corner.
 
+The cutting plane (``cut_plane_y_um``, optional) is a node row of both structured meshers:
+the tool's lowest point then travels along element edges, and what is cut off is whole rows.
+Without it the plane can run through the middle of a row, and at θ = 0 that halved the 1 µm
+force (docs/fem.md "The cutting plane on a node row"). At θ = 0 the row is left out where an
+interface lies within half a seed of the plane (no sliver row); the plane is then that close
+to the interface's row. ``info["cut_plane_row_distance_um"]`` is the distance from the plane to
+the nearest node row (None for the unstructured mesher, which has no rows).
+
 Slivers: a layer boundary closer than half a seed to the top (θ = 0) is snapped onto the top
 (the sliver takes the phase beneath; ``info["snapped_area_um2"]``); the bottom is lowered to
 keep a seed below the last interface; the parallelogram ends move outward past a nearby interface.
@@ -214,13 +222,23 @@ def _grid_quads(ni, nj):
 def _base_info(theta_deg, offset_um, D, P, seed_um, kind):
     return dict(theta_deg=float(theta_deg), offset_um=float(offset_um), fibre_thickness_um=float(D),
                 period_um=float(P), seed_um=float(seed_um), mesher=kind, snapped_area_um2=0.0,
-                kinked_area_um2=0.0, kink_triangles=[], snap_top_below_um=None, y_top_um=0.0)
+                kinked_area_um2=0.0, kink_triangles=[], snap_top_below_um=None, y_top_um=0.0,
+                cut_plane_row_distance_um=None)
 
 
 # --- θ = 0: rectangles -------------------------------------------------------------------
 
-def rectangle_mesh(length_um, depth_um, seed_um, offset_um, fibre_thickness_um, period_um):
-    """θ = 0: rows break at every interface y = s; see the module docstring for slivers."""
+def _plane_row_distance(ys, cut_plane_y_um):
+    """Distance (µm) from the cutting plane to the nearest of the node rows ys; None without a plane."""
+    if cut_plane_y_um is None:
+        return None
+    return float(np.min(np.abs(np.asarray(ys, dtype=float) - cut_plane_y_um)))
+
+
+def rectangle_mesh(length_um, depth_um, seed_um, offset_um, fibre_thickness_um, period_um,
+                   cut_plane_y_um=None):
+    """θ = 0: rows break at every interface y = s and at the cutting plane (unless an interface
+    lies within half a seed of it); see the module docstring for slivers."""
     D, P, h = fibre_thickness_um, period_um, seed_um
     info = _base_info(0.0, offset_um, D, P, h, "rectangles")
     ints = interface_values(-depth_um - P, 0.0, offset_um, D, P)
@@ -237,7 +255,12 @@ def rectangle_mesh(length_um, depth_um, seed_um, offset_um, fibre_thickness_um, 
     if inside and min(inside) < bottom + h:
         bottom = min(inside) - h
     inside = [v for v in ints if v > bottom]
-    ys = _subdivide([bottom] + inside + [0.0], h)
+    breaks = [bottom] + inside + [0.0]
+    if (cut_plane_y_um is not None and bottom < cut_plane_y_um < 0.0
+            and min(abs(b - cut_plane_y_um) for b in breaks) >= 0.5 * h):
+        breaks = sorted(breaks + [float(cut_plane_y_um)])
+    ys = _subdivide(breaks, h)
+    info["cut_plane_row_distance_um"] = _plane_row_distance(ys, cut_plane_y_um)
     nx = max(1, int(round(length_um / h)))
     xs = np.linspace(0.0, length_um, nx + 1)
     X, Y = np.meshgrid(xs, ys, indexing="xy")
@@ -254,10 +277,12 @@ def rectangle_mesh(length_um, depth_um, seed_um, offset_um, fibre_thickness_um, 
 
 # --- 30° ≤ θ ≤ 150°: structured parallelograms -------------------------------------------
 
-def parallelogram_mesh(theta_deg, length_um, depth_um, seed_um, offset_um, fibre_thickness_um, period_um):
+def parallelogram_mesh(theta_deg, length_um, depth_um, seed_um, offset_um, fibre_thickness_um, period_um,
+                       cut_plane_y_um=None):
     """Structured mesh: lines s = const (fibre-parallel, every interface among them) × rows y = const.
 
-    Rows are one seed apart; the s-lines are seed·sin θ apart so the edges along x are one seed
+    Rows are about one seed apart, the cutting plane among them (when given): the rows above
+    and below it each divide their height evenly; the s-lines are seed·sin θ apart so the edges along x are one seed
     long (cells: edges h and h/sin θ, angle θ). The zone's top edge spans x ∈ [0, length];
     its ends are the s-lines through (0, 0) and (length, 0), each moved outward (onto an
     interface just outside, or a spacing beyond one just inside) so no end cell is a sliver.
@@ -281,9 +306,13 @@ def parallelogram_mesh(theta_deg, length_um, depth_um, seed_um, offset_um, fibre
             s_lo = v - ds
     ints = interface_values(s_lo, s_hi, offset_um, D, P)
     s_vals = _subdivide([s_lo] + ints + [s_hi], ds)[::-1]     # decreasing s = increasing x
-    ny = max(1, int(round(depth_um / h)))
-    ys = np.linspace(-depth_um, 0.0, ny + 1)
+    if cut_plane_y_um is not None and -depth_um < cut_plane_y_um < 0.0:
+        ys = _subdivide([-depth_um, float(cut_plane_y_um), 0.0], h)
+    else:
+        ys = np.linspace(-depth_um, 0.0, max(1, int(round(depth_um / h))) + 1)
     ys[-1] = 0.0
+    ny = len(ys) - 1
+    info["cut_plane_row_distance_um"] = _plane_row_distance(ys, cut_plane_y_um)
     S, Y = np.meshgrid(s_vals, ys, indexing="xy")
     Xn = (Y * ct - S) / st
     nodes = np.stack([Xn.ravel(), Y.ravel()], axis=1)
@@ -453,8 +482,9 @@ def _clip_polyline_x(pts, x_l, x_r):
 
 
 def micro_zone_mesh(theta_deg, length_um, depth_um, seed_um=1.0, offset_um=0.0,
-                    fibre_thickness_um=7.5, period_um=12.5, **kwargs) -> QuadMesh:
+                    fibre_thickness_um=7.5, period_um=12.5, cut_plane_y_um=None, **kwargs) -> QuadMesh:
     """The fibre-conforming micro-zone mesh for any θ in [0, 180) (see the module docstring).
+    cut_plane_y_um: the cutting plane, a node row of the structured meshers.
 
     >>> m = micro_zone_mesh(90.0, 25.0, 10.0)
     >>> m.info["mesher"], m.n_elements > 0
@@ -466,9 +496,11 @@ def micro_zone_mesh(theta_deg, length_um, depth_um, seed_um=1.0, offset_um=0.0,
     if not 0.0 < fibre_thickness_um < period_um:
         raise ValueError(f"fibre_thickness_um = {fibre_thickness_um}: must be in (0, period_um = {period_um})")
     if th == 0.0:
-        return rectangle_mesh(length_um, depth_um, seed_um, offset_um, fibre_thickness_um, period_um)
+        return rectangle_mesh(length_um, depth_um, seed_um, offset_um, fibre_thickness_um, period_um,
+                              cut_plane_y_um)
     if STRUCTURED_MIN_DEG <= th <= 180.0 - STRUCTURED_MIN_DEG:
-        return parallelogram_mesh(th, length_um, depth_um, seed_um, offset_um, fibre_thickness_um, period_um)
+        return parallelogram_mesh(th, length_um, depth_um, seed_um, offset_um, fibre_thickness_um, period_um,
+                                  cut_plane_y_um)
     return unstructured_mesh(th, length_um, depth_um, seed_um, offset_um, fibre_thickness_um, period_um, **kwargs)
 
 

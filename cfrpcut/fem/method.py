@@ -123,7 +123,8 @@ def build_mesh(scene, seed_um: float):
     lay = scene.layout
     micro = micro_zone_mesh(lay.theta_deg, mz.width, mz.height, seed_um=seed_um,
                             offset_um=mesh_offset_um(scene),
-                            fibre_thickness_um=lay.fibre_diameter_um, period_um=lay.period_normal_um)
+                            fibre_thickness_um=lay.fibre_diameter_um, period_um=lay.period_normal_um,
+                            cut_plane_y_um=scene.cutting_plane_y_um)
     err = None
     for k in EHM_TOP_SIZES_SEEDS:
         try:
