@@ -47,8 +47,8 @@ class FrameRecord:
 @dataclass
 class SurfaceMonitor:
     """Measures each frame written (`observe`). measure(frame) -> (SurfaceMeasure, (damage
-    depth in the cut, at the entry, at the far end) µm); errors of a measurement (e.g. a NaN frame) are kept
-    as a note, not raised."""
+    depth in the cut, at the entry, at the far end) µm); errors of a measurement (e.g. a NaN
+    frame) are kept as a note, not raised."""
 
     measure: object
     scene: dict

@@ -282,8 +282,8 @@ def parallelogram_mesh(theta_deg, length_um, depth_um, seed_um, offset_um, fibre
     """Structured mesh: lines s = const (fibre-parallel, every interface among them) × rows y = const.
 
     Rows are about one seed apart, the cutting plane among them (when given): the rows above
-    and below it each divide their height evenly; the s-lines are seed·sin θ apart so the edges along x are one seed
-    long (cells: edges h and h/sin θ, angle θ). The zone's top edge spans x ∈ [0, length];
+    and below it each divide their height evenly. The s-lines are seed·sin θ apart so the
+    edges along x are one seed long (cells: edges h and h/sin θ, angle θ). The zone's top edge spans x ∈ [0, length];
     its ends are the s-lines through (0, 0) and (length, 0), each moved outward (onto an
     interface just outside, or a spacing beyond one just inside) so no end cell is a sliver.
     """
