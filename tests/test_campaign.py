@@ -232,8 +232,10 @@ def test_dry_run_prints_the_table_and_writes_nothing(tmp_path):
 def test_shipped_campaigns_validate():
     for f in sorted((ROOT / "campaigns").glob("*.yaml")):
         camp = load_campaign(f)
-        # a sweep: the crack-band experiment has the 3 seeds an observed order needs
-        assert len(camp.cases) >= (3 if f.name == "fem-crack-band.yaml" else 8), f.name
+        # a sweep: the crack-band experiment has the 3 seeds an observed order needs, the
+        # plane-offsets one the 5 offsets of its table (docs/fem.md)
+        least = {"fem-crack-band.yaml": 3, "fem-plane-offsets.yaml": 5}.get(f.name, 8)
+        assert len(camp.cases) >= least, f.name
     # the crack-band experiment is the FEM resolution study's 90° physics but for the band
     band = {c.case.method.seed_um: c.case for c in load_campaign(ROOT / "campaigns" / "fem-crack-band.yaml").cases}
     plain = {c.case.method.seed_um: c.case for c in load_campaign(ROOT / "campaigns" / "fem-resolution.yaml").cases
