@@ -466,10 +466,8 @@ def far_end_x_um(scene_attrs) -> float:
     """Where the material next to the workpiece's fixed far end begins (µm): the far face less
     the fixed layer (`fixed_far_end_um`: SPH `method.fixed_layers` spacings, FEM 0, the face's
     nodes) and FAR_END_REACH resolutions. The damage depth leaves that material out: a fixed
-    particle moves only with the tool's push through its neighbours, and in the 0° SPH runs at
-    1 and 1.25 µm one failed in the last frame 13 µm under the cutting plane, 35 µm ahead of
-    the tool, while the cut's damage reached 10 µm (docs/analysis.md "Damage depth"). +inf
-    when the attributes have no `workpiece_length_um`."""
+    particle moves only with the tool's push through its neighbours (the measured case is in
+    docs/analysis.md "Damage depth"). +inf when the attributes have no `workpiece_length_um`."""
     if "workpiece_length_um" not in scene_attrs:
         return math.inf
     fixed = float(scene_attrs.get("fixed_far_end_um", 0.0))
