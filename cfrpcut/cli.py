@@ -239,7 +239,9 @@ def result_lines(s: dict) -> list[str]:
                      f"{num('bouncing_back_mean_um'):.2f} ± {num('bouncing_back_std_um'):.2f} over "
                      f"{int(s.get('surface_frames_measured', 0))} frames), actual depth of cut "
                      f"{num('actual_depth_of_cut_um'):.2f} µm; recovery converged: "
-                     f"{_yes(s.get('recovery_converged'))}")
+                     f"{_yes(s.get('recovery_converged'))}"
+                     + (f"; the surface material started {num('surface_origin_mean_um'):.2f} µm above the "
+                        "cutting plane" if math.isfinite(num("surface_origin_mean_um")) else ""))
     else:
         lines.append("  bouncing back: not measured (no frame had its measuring window on machined material)")
     # the damage left out of the depth, where it is the deeper (NaN compares False: no clause)

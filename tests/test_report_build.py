@@ -221,6 +221,9 @@ def test_surface_damage_chip_from_frames(campaign):
     # flat lattice surface: exact up to the half-spacing offset rule (tests of surface.py)
     assert r["bouncing_back_um"] == pytest.approx(BB_TRUE_UM, abs=0.05)
     assert r["actual_depth_of_cut_um"] == pytest.approx(15.0 - BB_TRUE_UM, abs=0.05)
+    # the surface particles never moved, so their cells' tops started where they are, BB above
+    # the plane the tool's lowest point travels on (one frame measured: the mean is the last)
+    assert r["surface_origin_mean_um"] == r["surface_origin_um"] == pytest.approx(BB_TRUE_UM, abs=1e-4)
     assert r["damage_depth_um"] == pytest.approx(DAMAGE_TRUE_UM, abs=1e-6)
     assert r["chip_morphology"] == "segmented"  # three equal blocks: largest 1/3 of the chip
     assert _row(out.forces, "theta-45_sph")["chip_morphology"] == "continuous"

@@ -80,6 +80,31 @@ def test_flat_surface_known_bouncing_back_ignores_loose_particles():
     assert wrong.bouncing_back_um > bb + 1.0
 
 
+def test_surface_origin_is_where_the_window_top_started():
+    # the top row behind the tool is material that started 1.5 µm above the cutting plane (it
+    # went under the edge), the rest started below it, the loose debris far above: the origin
+    # is the top row's, whatever the debris, and NaN without start heights
+    ys = TOOL_Y + 2.0
+    wp, debris = workpiece(ys), loose_debris(ys)
+    pos = np.vstack([wp, debris])
+    start = np.full(pos.shape[0], -3.0)
+    start[: wp.shape[0]][(wp[:, 0] < TOOL_X) & np.isclose(wp[:, 1], ys - 0.5 * S)] = 1.5
+    start[wp.shape[0]:] = 8.0
+    kw = dict(tool_x_um=TOOL_X, tool_y_um=TOOL_Y, top_um=TOP, clearance_deg=GAMMA, expected_bouncing_back_um=R_EDGE)
+    anchor = bottom_anchor(pos, 0.75 * S)
+    m = measure_sph(pos, S, anchor, start_heights=start, **kw)
+    assert m.valid and m.origin_um == pytest.approx(1.5, abs=1e-12)
+    assert math.isnan(measure_sph(pos, S, anchor, **kw).origin_um)
+    # where the top row is missing from the first two of the window's five bins (2 spacings
+    # wide), their top is the row below (−3): the origin is the mean over the bins
+    lo, hi = m.window_um
+    assert m.n_bins == 5 and hi - lo == pytest.approx(10.0 * S)
+    gone = (pos[:, 0] >= lo) & (pos[:, 0] < lo + 4.0 * S) & np.isclose(start, 1.5)
+    m2 = measure_sph(pos[~gone], S, anchor[~gone], start_heights=start[~gone], **kw)
+    assert m2.window_um == pytest.approx(m.window_um)
+    assert m2.origin_um == pytest.approx((2 * -3.0 + 3 * 1.5) / 5, abs=1e-12)
+
+
 def test_centre_without_offset_would_be_half_a_spacing_low():
     # "Where SPH material ends": the top centre row is at surface − s/2
     ys = TOOL_Y + 3.0
@@ -314,6 +339,20 @@ def test_fem_surface_by_live_elements():
     assert m_alive.bouncing_back_um > 2.5 + 0.5
     lab = element_components(pos.shape[0], elements, alive)
     assert lab.max() == 1  # bulk + the loose chip (its bottom row's own nodes are the bulk's)
+
+
+def test_fem_surface_origin_from_the_start_positions():
+    # FE nodes: the start height is the node's initial y less the plane's (offset 0); the mesh's
+    # top nodes behind the tool started 1 µm above a plane at ys − 1
+    from cfrpcut.analysis.surface import start_heights_um
+
+    h, ys = 1.0, TOOL_Y + 2.5
+    nodes, el = quad_mesh(80, 20, 0.0, ys - 20.0, h)
+    start = start_heights_um({"position_m": nodes * 1e-6}, {"cutting_plane_y_um": ys - 1.0}, 0.0)
+    m = measure_fem(nodes, el, np.ones(el.shape[0], bool), bottom_anchor(nodes, 0.1), element_size_um=h,
+                    tool_x_um=TOOL_X, tool_y_um=TOOL_Y, top_um=TOP, clearance_deg=GAMMA,
+                    expected_bouncing_back_um=R_EDGE, start_heights=start)
+    assert m.valid and m.origin_um == pytest.approx(1.0, abs=1e-9)
 
 
 def test_damage_depth():

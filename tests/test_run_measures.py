@@ -100,8 +100,8 @@ def test_recovery_gates_the_stop_where_measured():
     assert first_steady_sample(x, f, SteadyRule(P, TR, need_recovery=False), 0, None) is not None
 
 
-def _surface(y, valid=True):
-    return SurfaceMeasure(y, y + 4.0, -y, (0.0, 10.0), 5, valid)
+def _surface(y, valid=True, origin=float("nan")):
+    return SurfaceMeasure(y, y + 4.0, -y, (0.0, 10.0), 5, valid, origin)
 
 
 def test_run_measures_fields():
@@ -110,7 +110,7 @@ def test_run_measures_fields():
     # frames: not yet machined, then a surface relaxing to y = −1.5 (stationary over 10 µm)
     from cfrpcut.analysis.monitor import FrameRecord
     for k, tx in enumerate(np.arange(0.0, 40.0, 2.0)):
-        s = _surface(-1.5 - 0.5 * math.exp(-tx / 3.0), valid=tx >= 10.0)
+        s = _surface(-1.5 - 0.5 * math.exp(-tx / 3.0), valid=tx >= 10.0, origin=0.5 + 0.01 * k)
         mon.records.append(FrameRecord(100 * k, tx, s, 3.0 + 0.1 * k, 7.5, 2.5))
     x = np.arange(0.0, 60.0, DX)
     hist = {"tool_displacement_m": x * 1e-6, "Fc_N_per_mm": np.ones(x.size)}
@@ -124,6 +124,9 @@ def test_run_measures_fields():
     assert out["bouncing_back_mean_um"] == pytest.approx(np.mean(bbs), rel=1e-12)
     assert out["bouncing_back_std_um"] == pytest.approx(np.std(bbs, ddof=1), rel=1e-12)
     assert out["bouncing_back_std_um"] > 0.0
+    # the surface's origin: the last valid frame's, and its mean over the valid frames (k = 5 … 19)
+    assert out["surface_origin_um"] == last.origin_um == pytest.approx(0.69)
+    assert out["surface_origin_mean_um"] == pytest.approx(0.5 + 0.01 * 12.0, rel=1e-12)
     assert out["recovery_converged"] is True and out["steady_forces"] is True and out["steady"] is True
     assert out["steady_rel_diff"] == 0.0  # a constant Fc: the two blocks' means are equal
     assert out["damage_depth_um"] == pytest.approx(3.0 + 0.1 * 19)
@@ -276,7 +279,7 @@ def test_stop_check_is_validated():
 # ------------------------------------------------------------------- the solvers' /summary
 SUMMARY_FIELDS = ("bouncing_back_um", "actual_depth_of_cut_um", "surface_measured", "surface_frames_measured",
                   "surface_window_um", "surface_at_travel_um", "recovery_converged", "damage_depth_um",
-                  "damage_depth_entry_um", "damage_depth_far_end_um",
+                  "damage_depth_entry_um", "damage_depth_far_end_um", "surface_origin_um", "surface_origin_mean_um",
                   "damage_depth_kind", "steady_forces", "steady_rel_diff", "steady", "stop_when_steady",
                   "stopped_when_steady")
 
@@ -335,7 +338,7 @@ def test_sph_run_measures_a_surface_the_report_reads_back(tmp_path):
     """A 30 µm SPH cut with a 1 µm edge radius (flank contact 5.7 µm): the window lies on
     machined material in the last frames; the value in /summary is the one the report's
     frame analysis finds in the file (float32 frames: 1e-4 µm)."""
-    from cfrpcut.analysis.surface import frame_anchor, measure_sph_frame, uncut_mask
+    from cfrpcut.analysis.surface import frame_anchor, measure_sph_frame, start_heights_um, uncut_mask
     from cfrpcut.results.hdf5 import read_result
     from cfrpcut.scene.zones import build_scene
 
@@ -348,4 +351,9 @@ def test_sph_run_measures_a_surface_the_report_reads_back(tmp_path):
     m = measure_sph_frame(r.frames[len(r.frames) - 1], {"tool_start_um": np.asarray(scene.tool_start_um)},
                           attrs, anchor=frame_anchor(first, attrs), uncut=uncut_mask(first, attrs))
     assert m.valid and m.bouncing_back_um == pytest.approx(summary["bouncing_back_um"], abs=1e-4)
+    assert math.isnan(m.origin_um)  # no start heights given
+    m = measure_sph_frame(r.frames[len(r.frames) - 1], {"tool_start_um": np.asarray(scene.tool_start_um)},
+                          attrs, anchor=frame_anchor(first, attrs), uncut=uncut_mask(first, attrs),
+                          start_heights=start_heights_um(first, attrs, 0.5 * attrs["resolution_um"]))
+    assert m.origin_um == pytest.approx(summary["surface_origin_um"], abs=1e-4)
 

@@ -87,13 +87,14 @@ def sph_monitor(scene_obj) -> SurfaceMonitor:
 
 def sph_monitor_for(sc: dict, attrs: dict) -> SurfaceMonitor:
     """Monitor of SPH frames given the scene's `tool_start_um` (sc) and its attributes."""
-    first = []  # frame 0's anchor (the fixed bottom layer, surface.frame_anchor) and uncut mask
+    first = []  # frame 0's anchor (the fixed bottom layer, surface.frame_anchor), uncut mask, start heights
 
     def measure(fr):
         if not first:
-            first.append((sf.frame_anchor(fr, attrs), sf.uncut_mask(fr, attrs)))
-        anchor, uncut = first[0]
-        return (sf.measure_sph_frame(fr, sc, attrs, anchor=anchor, uncut=uncut),
+            first.append((sf.frame_anchor(fr, attrs), sf.uncut_mask(fr, attrs),
+                          sf.start_heights_um(fr, attrs, 0.5 * float(attrs["resolution_um"]))))
+        anchor, uncut, start = first[0]
+        return (sf.measure_sph_frame(fr, sc, attrs, anchor=anchor, uncut=uncut, start_heights=start),
                 sf.damage_depths_sph_frame(fr, attrs, anchor=anchor))
 
     return SurfaceMonitor(measure, sc, SPH_DAMAGE_KIND, *_zone_bottom(attrs))
@@ -104,15 +105,15 @@ def fem_monitor(scene_obj, links) -> SurfaceMonitor:
     the frame: the intact cohesive elements and the tie triples (`surface.measure_fem_frame`)."""
     sc, attrs = {"tool_start_um": np.asarray(scene_obj.tool_start_um, dtype=np.float64)}, scene_obj.summary()
 
-    first = []  # frame 0's elements present at the start, anchor (surface.frame_anchor), uncut mask
+    first = []  # frame 0's elements present at the start, anchor (surface.frame_anchor), uncut mask, start heights
 
     def measure(fr):
         xe, xa = links()
         if not first:
             first.append((np.asarray(fr["element_alive"], bool).copy(), sf.frame_anchor(fr, attrs),
-                          sf.uncut_mask(fr, attrs)))
-        alive0, anchor, uncut = first[0]
-        return (sf.measure_fem_frame(fr, sc, attrs, xe, xa, anchor=anchor, uncut=uncut),
+                          sf.uncut_mask(fr, attrs), sf.start_heights_um(fr, attrs, 0.0)))
+        alive0, anchor, uncut, start = first[0]
+        return (sf.measure_fem_frame(fr, sc, attrs, xe, xa, anchor=anchor, uncut=uncut, start_heights=start),
                 sf.damage_depths_fem_frame(fr, attrs, xe, xa, alive0, anchor=anchor))
 
     return SurfaceMonitor(measure, sc, FEM_DAMAGE_KIND, *_zone_bottom(attrs))
@@ -238,6 +239,11 @@ def run_measures(monitor: SurfaceMonitor | None, history: dict, rule: SteadyRule
         out["bouncing_back_mean_um"], out["bouncing_back_std_um"] = sf.spread(
             [r.surface.bouncing_back_um for r in valid])
         out["actual_depth_of_cut_um"] = last.actual_depth_of_cut_um if last else nan
+        # where the surface material started (SurfaceMeasure.origin_um): at 0° the FEM leaves
+        # one element row of the material above the plane under the edge, the SPH the fibre up
+        # to the next interface (docs/analysis.md "Where the surface material started")
+        out["surface_origin_um"] = last.origin_um if last else nan
+        out["surface_origin_mean_um"] = sf.spread([r.surface.origin_um for r in valid])[0]
         out["surface_window_um"] = list(last.window_um) if last else [nan, nan]
         out["surface_at_travel_um"] = (valid[-1].tool_x_um - float(monitor.scene["tool_start_um"][0])
                                        if last else nan)

@@ -22,6 +22,8 @@ surface, +y out of it; frames store metres: multiply `position_m` by 1e6).
   edge (the recovered surface touches the flank over that length), re-placed with the
   measured bb when it exceeds the expected one.
 - bouncing back = mean y_surface − y_tool,min; actual depth of cut = top − mean y_surface.
+- origin = mean initial height above the cutting plane of the bins' top nodes (the top of
+  their initial extent): how much material from above the plane went under the edge.
 - recovery converged when the window's mean y_surface varied by < 0.2 µm (max − min) over
   the last 10 µm of travel.
 """
@@ -292,22 +294,34 @@ def surface_profile(pos_um, bulk, x_lo_um: float, x_hi_um: float, bin_um: float,
     top is that of the column walked up from the bin's lowest node to the first vertical
     gap larger than max_gap_um, or on across it over workpiece (`lowest_run_mask`, `uncut`).
     """
+    centres, ys, _ = _profile(pos_um, bulk, x_lo_um, x_hi_um, bin_um, offset_um, max_gap_um, uncut)
+    return centres, ys
+
+
+def _profile(pos_um, bulk, x_lo_um, x_hi_um, bin_um, offset_um, max_gap_um, uncut):
+    """`surface_profile` and the index of each bin's top node (−1 in empty bins)."""
     pos = np.asarray(pos_um, dtype=np.float64)
     nb = max(1, int(round((x_hi_um - x_lo_um) / bin_um)))
     width = (x_hi_um - x_lo_um) / nb
     centres = x_lo_um + width * (np.arange(nb) + 0.5)
-    member = lowest_run_mask(pos, bulk, x_lo_um, x_hi_um, width, max_gap_um, uncut)
-    ys = np.full(nb, -np.inf)
-    b = np.clip(np.floor((pos[member, 0] - x_lo_um) / width).astype(np.int64), 0, nb - 1)
-    np.maximum.at(ys, b, pos[member, 1])
-    ys[~np.isfinite(ys)] = np.nan
-    return centres, ys + offset_um
+    member = np.nonzero(lowest_run_mask(pos, bulk, x_lo_um, x_hi_um, width, max_gap_um, uncut))[0]
+    ys, top = np.full(nb, np.nan), np.full(nb, -1, np.int64)
+    if member.size:
+        b = np.clip(np.floor((pos[member, 0] - x_lo_um) / width).astype(np.int64), 0, nb - 1)
+        order = np.lexsort((pos[member, 1], b))  # by bin, then up: a bin's top node is its last
+        last = order[np.r_[b[order][1:] != b[order][:-1], True]]
+        top[b[last]] = member[last]
+        ys[b[last]] = pos[member[last], 1]
+    return centres, ys + offset_um, top
 
 
 @dataclass(frozen=True)
 class SurfaceMeasure:
     """One frame's measurement (µm). valid is False when the window holds no bulk material
-    or reaches before `x_min_um` (not yet machined)."""
+    or reaches before `x_min_um` (not yet machined). origin_um: where the surface material
+    started, the mean over the window's bins of its top node's initial height above the
+    cutting plane (`start_heights_um`; > 0: material from above the plane that went under
+    the edge); NaN when the start heights were not given."""
 
     mean_surface_um: float
     bouncing_back_um: float
@@ -315,13 +329,14 @@ class SurfaceMeasure:
     window_um: tuple[float, float]
     n_bins: int
     valid: bool
+    origin_um: float = float("nan")
 
 
 def measure_surface(pos_um, bulk, *, tool_x_um: float, tool_y_um: float, top_um: float,
                     clearance_deg: float, expected_bouncing_back_um: float, bin_um: float,
                     offset_um: float, max_gap_um: float | None = None,
                     window_um: float = MEASURING_WINDOW_UM, x_min_um: float | None = None,
-                    uncut=None) -> SurfaceMeasure:
+                    uncut=None, start_heights=None) -> SurfaceMeasure:
     """Bouncing back and actual depth of cut from nodes already classified as bulk.
 
     tool_x_um, tool_y_um: the tool's lowest point (reference point of the tool profile);
@@ -329,19 +344,22 @@ def measure_surface(pos_um, bulk, *, tool_x_um: float, tool_y_um: float, top_um:
     flank_contact_length_um(max(expected, measured bb), γ) behind the edge (the expected value
     is the edge radius by default in the callers). Up to MAX_REPLACEMENTS re-placements; a
     window that is then still closer to the edge than its own bouncing back asks (by more
-    than one bin) is not valid.
+    than one bin) is not valid. start_heights: per node, the initial height above the cutting
+    plane (`start_heights_um`), for `SurfaceMeasure.origin_um`.
     """
     bb_used = max(float(expected_bouncing_back_um), 0.0)
     for _ in range(MAX_REPLACEMENTS + 1):
         win = measuring_window_um(tool_x_um, flank_contact_length_um(bb_used, clearance_deg), window_um)
-        _, ys = surface_profile(pos_um, bulk, win[0], win[1], bin_um, offset_um, max_gap_um, uncut)
+        _, ys, top = _profile(pos_um, bulk, win[0], win[1], bin_um, offset_um, max_gap_um, uncut)
         ok = np.isfinite(ys)
         mean = float(np.mean(ys[ok])) if ok.any() else float("nan")
+        origin = (float(np.mean(np.asarray(start_heights, dtype=np.float64)[top[ok]]))
+                  if start_heights is not None and ok.any() else float("nan"))
         # closer to the edge than this bouncing back's flank contact length by more than one
         # bin (the profile's resolution in x): bb above the one used by bin · tan γ
         too_close = mean - tool_y_um > bb_used + bin_um * math.tan(math.radians(clearance_deg))
         valid = bool(ok.any()) and (x_min_um is None or win[0] >= x_min_um) and not too_close
-        m = SurfaceMeasure(mean, mean - tool_y_um, top_um - mean, win, int(ok.sum()), valid)
+        m = SurfaceMeasure(mean, mean - tool_y_um, top_um - mean, win, int(ok.sum()), valid, origin)
         if not too_close:
             break
         bb_used = m.bouncing_back_um
@@ -352,11 +370,12 @@ def measure_sph(pos_um, spacing_um: float, anchor, *, tool_x_um: float, tool_y_u
                 top_um: float, clearance_deg: float, expected_bouncing_back_um: float,
                 alive=None, link_factor: float = LINK_FACTOR, bin_factor: float = BIN_FACTOR,
                 window_um: float = MEASURING_WINDOW_UM, x_min_um: float | None = None,
-                eligible=None, uncut=None) -> SurfaceMeasure:
+                eligible=None, uncut=None, start_heights=None) -> SurfaceMeasure:
     """SPH frame: connectivity by distance (link_factor × spacing), offset ½ spacing.
     eligible: mask of the nodes that may form the surface (default all; the frame adapters
     leave out EHM, EHM_PHASE); every node takes part in the connectivity. uncut: the nodes
-    that started below the cutting plane (`lowest_run_mask`)."""
+    that started below the cutting plane (`lowest_run_mask`); start_heights as in
+    `measure_surface`."""
     link = link_factor * spacing_um
     labels = link_components(pos_um, link, alive)
     bulk = connected_to(labels, anchor)
@@ -365,13 +384,13 @@ def measure_sph(pos_um, spacing_um: float, anchor, *, tool_x_um: float, tool_y_u
     return measure_surface(pos_um, bulk, tool_x_um=tool_x_um, tool_y_um=tool_y_um, top_um=top_um,
                            clearance_deg=clearance_deg, expected_bouncing_back_um=expected_bouncing_back_um,
                            bin_um=bin_factor * spacing_um, offset_um=0.5 * spacing_um, max_gap_um=link,
-                           window_um=window_um, x_min_um=x_min_um, uncut=uncut)
+                           window_um=window_um, x_min_um=x_min_um, uncut=uncut, start_heights=start_heights)
 
 
 def measure_fem(pos_um, elements, alive_elements, anchor, *, element_size_um: float, tool_x_um: float,
                 tool_y_um: float, top_um: float, clearance_deg: float, expected_bouncing_back_um: float,
                 window_um: float = MEASURING_WINDOW_UM, x_min_um: float | None = None,
-                eligible=None, uncut=None) -> SurfaceMeasure:
+                eligible=None, uncut=None, start_heights=None) -> SurfaceMeasure:
     """FEM frame: connectivity by shared nodes of live elements, offset 0, bins of one element
     size, column gap 1.5 element sizes (a node column of an intact mesh has gaps of one; hence
     `eligible`, as in `measure_sph`, to leave out a coarser EHM mesh below)."""
@@ -382,7 +401,7 @@ def measure_fem(pos_um, elements, alive_elements, anchor, *, element_size_um: fl
     return measure_surface(pos_um, bulk, tool_x_um=tool_x_um, tool_y_um=tool_y_um, top_um=top_um,
                            clearance_deg=clearance_deg, expected_bouncing_back_um=expected_bouncing_back_um,
                            bin_um=element_size_um, offset_um=0.0, max_gap_um=LINK_FACTOR * element_size_um,
-                           window_um=window_um, x_min_um=x_min_um, uncut=uncut)
+                           window_um=window_um, x_min_um=x_min_um, uncut=uncut, start_heights=start_heights)
 
 
 def recovery_converged(tool_travel_um, mean_surface_um, travel_um: float = RECOVERY_TRAVEL_UM,
@@ -503,7 +522,8 @@ def frame_anchor(frame, scene_attrs, select=None) -> np.ndarray:
     return alive & (pos[:, 1] <= pos[alive, 1].min() + float(scene_attrs["resolution_um"]))
 
 
-def measure_sph_frame(frame, scene, scene_attrs, select=None, anchor=None, uncut=None) -> SurfaceMeasure:
+def measure_sph_frame(frame, scene, scene_attrs, select=None, anchor=None, uncut=None,
+                      start_heights=None) -> SurfaceMeasure:
     """`measure_sph` on one result frame (read_result(...).frames[i], .scene, .scene_attrs).
 
     Spacing `resolution_um`; the tool's lowest point at tool_x_of_frame_um and the height of
@@ -512,7 +532,8 @@ def measure_sph_frame(frame, scene, scene_attrs, select=None, anchor=None, uncut
     anchor = the particles within one spacing of the lowest (`frame_anchor`), or the mask
     given (frame 0's: `frame_anchor` says why). `select`: a mask of the nodes to analyse
     (e.g. the SPH particles when FE nodes share the frame). uncut: the nodes that started
-    below the cutting plane (`uncut_mask` of frame 0), for the column walk.
+    below the cutting plane (`uncut_mask` of frame 0), for the column walk. start_heights:
+    `start_heights_um` of frame 0, for the surface's origin.
     """
     pos, alive, s, anchor = _sph_frame_arrays(frame, scene_attrs, select, anchor)
     return measure_sph(pos, s, anchor, tool_x_um=tool_x_of_frame_um(frame, scene),
@@ -520,7 +541,7 @@ def measure_sph_frame(frame, scene, scene_attrs, select=None, anchor=None, uncut
                        clearance_deg=float(scene_attrs["clearance_deg"]),
                        expected_bouncing_back_um=float(scene_attrs["edge_radius_um"]), alive=alive,
                        x_min_um=cut_start_um(scene_attrs),
-                       eligible=_not_ehm(frame), uncut=uncut)
+                       eligible=_not_ehm(frame), uncut=uncut, start_heights=start_heights)
 
 
 def uncut_mask(frame0, scene_attrs) -> np.ndarray:
@@ -528,6 +549,14 @@ def uncut_mask(frame0, scene_attrs) -> np.ndarray:
     the tool leaves in the workpiece (`lowest_run_mask`; the chip's complement, report.chip)."""
     y0 = np.asarray(frame0["position_m"], dtype=np.float64)[:, 1] * 1e6
     return y0 <= float(scene_attrs["cutting_plane_y_um"])
+
+
+def start_heights_um(frame0, scene_attrs, offset_um: float) -> np.ndarray:
+    """Per node of frame 0 (the initial positions): the initial height of its top above
+    `cutting_plane_y_um` (y + offset_um − y_cut; SPH offset ½ spacing, FEM 0), for
+    `SurfaceMeasure.origin_um`."""
+    y0 = np.asarray(frame0["position_m"], dtype=np.float64)[:, 1] * 1e6
+    return y0 + float(offset_um) - float(scene_attrs["cutting_plane_y_um"])
 
 
 def _not_ehm(frame):
@@ -578,7 +607,7 @@ def _fem_anchor(frame, scene_attrs, el, ea, anchor):
 
 
 def measure_fem_frame(frame, scene, scene_attrs, extra_elements=None, extra_alive=None,
-                      anchor=None, uncut=None) -> SurfaceMeasure:
+                      anchor=None, uncut=None, start_heights=None) -> SurfaceMeasure:
     """`measure_fem` on one FEM result frame (`elements`, `element_alive`, `position_m`).
 
     extra_elements (k, ≤ 4) with extra_alive (k,): further node links of the connectivity —
@@ -587,7 +616,7 @@ def measure_fem_frame(frame, scene, scene_attrs, extra_elements=None, extra_aliv
     cohesive elements and tied to the EHM zone) are not connected to the bottom anchor.
     Element size `resolution_um`; tool, top, window and anchor as in `measure_sph_frame`
     (anchor: the nodes of live elements within one element size of the lowest, `frame_anchor`,
-    or the mask given; uncut as there)."""
+    or the mask given; uncut and start_heights as there)."""
     pos = np.asarray(frame["position_m"], dtype=np.float64)[:, :2] * 1e6
     el, ea, links, alive = fem_links(frame, extra_elements, extra_alive)
     h = float(scene_attrs["resolution_um"])
@@ -597,7 +626,7 @@ def measure_fem_frame(frame, scene, scene_attrs, extra_elements=None, extra_aliv
                        clearance_deg=float(scene_attrs["clearance_deg"]),
                        expected_bouncing_back_um=float(scene_attrs["edge_radius_um"]),
                        x_min_um=cut_start_um(scene_attrs),
-                       eligible=_not_ehm(frame), uncut=uncut)
+                       eligible=_not_ehm(frame), uncut=uncut, start_heights=start_heights)
 
 
 def damage_depths_fem_frame(frame, scene_attrs, extra_elements=None, extra_alive=None,

@@ -281,7 +281,8 @@ def analyse_result(res, alias: str | None = None, status: dict | None = None) ->
         row["energy_balance_error"] = _f(s.get("energy_residual_ratio"))
 
     # --- surface, damage depth, chip: /summary, else the frames
-    for k in ("bouncing_back_um", "bouncing_back_mean_um", "bouncing_back_std_um", "actual_depth_of_cut_um"):
+    for k in ("bouncing_back_um", "bouncing_back_mean_um", "bouncing_back_std_um", "actual_depth_of_cut_um",
+              "surface_origin_um", "surface_origin_mean_um"):
         row[k] = _f(s.get(k))
     row["recovery_converged"] = _flag(s.get("recovery_converged"))
     row["damage_depth_um"] = _f(s.get("damage_depth_um", s.get("failed_element_depth_um")))
@@ -339,17 +340,22 @@ def _frames_sph(res, row, last, notes) -> None:
     need_spread = not np.isfinite(row["bouncing_back_mean_um"])
     anchor0 = surface.frame_anchor(frames[0], a)  # the fixed bottom layer (frame_anchor)
     uncut0 = surface.uncut_mask(frames[0], a)
-    if need_bb or need_spread or row["recovery_converged"] is None:
-        travel, ys, bbs, m = [], [], [], None
+    start0 = surface.start_heights_um(frames[0], a, 0.5 * float(a["resolution_um"]))
+    need_origin = not np.isfinite(row["surface_origin_mean_um"])
+    if need_bb or need_spread or need_origin or row["recovery_converged"] is None:
+        travel, ys, bbs, origins, m = [], [], [], [], None
         for i in range(len(frames)):
             fr = frames[i] if i < len(frames) - 1 else last
-            m = surface.measure_sph_frame(fr, res.scene, a, anchor=anchor0, uncut=uncut0)
+            m = surface.measure_sph_frame(fr, res.scene, a, anchor=anchor0, uncut=uncut0, start_heights=start0)
             travel.append(surface.tool_x_of_frame_um(fr, res.scene))
             ys.append(m.mean_surface_um if m.valid else float("nan"))
             if m.valid:
                 bbs.append(m.bouncing_back_um)
+                origins.append(m.origin_um)
         if need_spread and bbs:  # as analysis.monitor.run_measures
             row["bouncing_back_mean_um"], row["bouncing_back_std_um"] = surface.spread(bbs)
+        if need_origin and origins:
+            row["surface_origin_um"], row["surface_origin_mean_um"] = origins[-1], surface.spread(origins)[0]
         if need_bb:
             if m is not None and m.valid:
                 row["bouncing_back_um"] = m.bouncing_back_um
@@ -424,12 +430,16 @@ def _frames_fem(res, row, last, notes) -> None:
     anchor = live_nodes & (pos[:, 1] <= pos[live_nodes, 1].min() + h)
     tool_x = surface.tool_x_of_frame_um(last, res.scene)
     tool_y = float(np.asarray(res.scene["tool_start_um"])[1])
-    if not np.isfinite(row["bouncing_back_um"]):
-        m = surface.measure_fem_frame(last, res.scene, a, anchor=anchor0, uncut=surface.uncut_mask(first, a))
-        if m.valid:
-            row["bouncing_back_um"], row["actual_depth_of_cut_um"] = m.bouncing_back_um, m.actual_depth_of_cut_um
-        else:
+    need_bb, need_origin = not np.isfinite(row["bouncing_back_um"]), not np.isfinite(row["surface_origin_um"])
+    if need_bb or need_origin:
+        m = surface.measure_fem_frame(last, res.scene, a, anchor=anchor0, uncut=surface.uncut_mask(first, a),
+                                      start_heights=surface.start_heights_um(first, a, 0.0))
+        if not m.valid:
             notes.append("bouncing back: the last frame's measuring window is not valid")
+        elif need_bb:
+            row["bouncing_back_um"], row["actual_depth_of_cut_um"] = m.bouncing_back_um, m.actual_depth_of_cut_um
+        if m.valid and need_origin:
+            row["surface_origin_um"] = m.origin_um
     if row["chip_morphology"] is None:
         masses = np.asarray(last["node_mass_kg"], dtype=np.float64) if "node_mass_kg" in last else None
         if masses is None:
@@ -586,7 +596,7 @@ def render_markdown(root, forces, comparison, claims, speed, merr, not_done, bro
                       "run_time_s", "n_nodes"]), "",
           "### Surface, damage, chip, quasi-statics", "",
           md(forces, ["alias", "bouncing_back_um", "bouncing_back_mean_um", "bouncing_back_std_um",
-                      "actual_depth_of_cut_um", "recovery_converged",
+                      "actual_depth_of_cut_um", "recovery_converged", "surface_origin_mean_um",
                       "damage_depth_um", "debond_longest_um", "chip_morphology", "chip_largest_fraction",
                       "ke_over_ie", "energy_balance_error", "quasi_static"]), ""]
     notes = forces[forces["notes"].notna()] if len(forces) else forces
