@@ -547,8 +547,7 @@ def measure_sph_frame(frame, scene, scene_attrs, select=None, anchor=None, uncut
 def uncut_mask(frame0, scene_attrs) -> np.ndarray:
     """Nodes of frame 0 (the initial positions) at or below `cutting_plane_y_um`: the material
     the tool leaves in the workpiece (`lowest_run_mask`; the chip's complement, report.chip)."""
-    y0 = np.asarray(frame0["position_m"], dtype=np.float64)[:, 1] * 1e6
-    return y0 <= float(scene_attrs["cutting_plane_y_um"])
+    return start_heights_um(frame0, scene_attrs, 0.0) <= 0.0
 
 
 def start_heights_um(frame0, scene_attrs, offset_um: float) -> np.ndarray:

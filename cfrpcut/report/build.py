@@ -389,7 +389,8 @@ def _frames_fem(res, row, last, notes) -> None:
     docs/analysis.md "ParaView"); without them nothing is measured and a note says so. The
     frames do not hold the cohesive and tie links that connect the micro zone's layers to the
     bulk during the run (analysis.surface.measure_fem_frame): the run's /summary values are
-    the ones to use; these are for result files written before the solver measured them."""
+    the ones to use; these are for result files written before the solver measured them. Frames
+    that hold those links (`links`, `links_intact`) pass them on, as the run's monitor does."""
     from cfrpcut.analysis import surface
     from cfrpcut.report import chip
 
@@ -409,13 +410,15 @@ def _frames_fem(res, row, last, notes) -> None:
     pos = np.asarray(last["position_m"], dtype=np.float64)[:, :2] * 1e6
     h = float(a["resolution_um"])
     y_cut = float(a["cutting_plane_y_um"])
+    xl, xa = last.get("links"), last.get("links_intact")  # the cohesive and tie links, where stored
     if not np.isfinite(row["damage_depth_um"]):
         from cfrpcut.analysis.monitor import FEM_DAMAGE_KIND
         (row["damage_depth_um"], row["damage_depth_entry_um"],
          row["damage_depth_far_end_um"]) = surface.damage_depths_fem_frame(
-            last, a, element_alive0=first.get("element_alive"), anchor=anchor0)
+            last, a, xl, xa, element_alive0=first.get("element_alive"), anchor=anchor0)
         row["damage_depth_kind"] = FEM_DAMAGE_KIND
-        notes.append("FEM damage depth and surface from the frames, without the cohesive/tie links")
+        notes.append("FEM damage depth and surface from the frames"
+                     + ("" if xl is not None else ", without the cohesive/tie links"))
     if not np.isfinite(row["failed_element_depth_um"]) and "element_alive" in first:
         # as fem.method.failed_element_depths_um: the elements alive at the start, deleted since
         row["failed_element_depth_um"] = surface.deleted_element_depths_um(
@@ -432,7 +435,7 @@ def _frames_fem(res, row, last, notes) -> None:
     tool_y = float(np.asarray(res.scene["tool_start_um"])[1])
     need_bb, need_origin = not np.isfinite(row["bouncing_back_um"]), not np.isfinite(row["surface_origin_um"])
     if need_bb or need_origin:
-        m = surface.measure_fem_frame(last, res.scene, a, anchor=anchor0, uncut=surface.uncut_mask(first, a),
+        m = surface.measure_fem_frame(last, res.scene, a, xl, xa, anchor=anchor0, uncut=surface.uncut_mask(first, a),
                                       start_heights=surface.start_heights_um(first, a, 0.0))
         if not m.valid:
             notes.append("bouncing back: the last frame's measuring window is not valid")
@@ -445,8 +448,8 @@ def _frames_fem(res, row, last, notes) -> None:
         if masses is None:
             notes.append("chip: FEM frames without node_mass_kg (lumped masses)")
         else:
-            if "links" in last:   # the tie and the intact cohesive elements connect the layers
-                _, _, el, ea = surface.fem_links(last, last["links"], last.get("links_intact"))
+            if xl is not None:   # the tie and the intact cohesive elements connect the layers
+                _, _, el, ea = surface.fem_links(last, xl, xa)
             c = chip.morphology_fem(pos0, pos, masses, el, ea, anchor, element_size_um=h,
                                     cutting_plane_y_um=y_cut, top_um=0.0, tool_x_um=tool_x, tool_y_um=tool_y,
                                     tool_geom_um=np.asarray(res.scene["tool_geom_um"], dtype=np.float64))
