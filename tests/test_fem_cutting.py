@@ -35,7 +35,7 @@ SEED_UM = 1.0
 
 
 def small_case(theta, n_frames=0, release_steps=0, remove_debris=False, mass_factor=1.0,
-               crack_band_um=0.0):
+               crack_band_um=0.0, fibre_band_um=0.0):
     return validate_case({
         "version": 1, "name": f"femsmall{int(theta)}", "dimension": 2,
         "cut": {"depth_um": 4.0, "length_um": 3.0, "start_gap_um": 0.2, "ramp_um": 0.5},
@@ -44,7 +44,7 @@ def small_case(theta, n_frames=0, release_steps=0, remove_debris=False, mass_fac
         "method": {"kind": "fem", "seed_um": SEED_UM},
         "output": {"history_interval_steps": 10, "n_frames": n_frames},
         "damage": {"fem": {"release_steps": release_steps, "remove_debris": remove_debris,
-                           "crack_band_um": crack_band_um}},
+                           "crack_band_um": crack_band_um, "fibre_band_um": fibre_band_um}},
         "time_scaling": {"mass_factor": mass_factor, "speed_factor": 3000.0 / mass_factor ** 0.5},
     })
 
@@ -316,6 +316,87 @@ def test_crack_band_softens_a_small_matrix_element_to_its_failure_strain():
     # 5 %: the dissipation is booked on the current area (elastic volume change ~1 %) and with
     # the midpoint factor over each step; the stored energy changes while it softens
     assert got == pytest.approx(target, rel=0.05)
+    run(st, S.run_block, t_end=model.t_end)
+    h = st.history_dict()
+    w = h["external_tool_J"][-1] - h["external_tool_J"][0]
+    assert np.max(np.abs(h["residual_J"])) < 0.05 * w
+
+
+def test_fibre_band_ratio_gives_the_band_energy_on_a_proportional_path():
+    """`fibre_band_ratio` with `fibre_softening_factor`, against an independent integral of
+    the stress along a proportional path σ = r(φ)·φ·σ*, ε = φ·ε*: the work per volume is
+    2W₀·∫ r(φ)·φ dφ (W₀ = ½σ*:ε*, the energy held at the criterion), and an element of size
+    h_e < h_ref does h_ref/h_e × W₀ by the time r reaches 0; elements at least h_ref wide,
+    and h_ref = 0, keep the criterion (0)."""
+    from cfrpcut.fem.method import fibre_band_ratio
+    from cfrpcut.materials.release import fibre_softening_factor
+    h_ref = 1e-6
+    h = np.array([0.25e-6, 0.5e-6, 0.75e-6, 1e-6, 2e-6])
+    k = fibre_band_ratio(h, h_ref)
+    assert np.all(k[3:] == 0.0) and np.all(fibre_band_ratio(h, 0.0) == 0.0)
+    n = 200_000
+    for he, kk in zip(h[:3], k[:3]):
+        phi = (np.arange(n) + 0.5) * (kk + 0.5) / n  # past k: r stays 0
+        r = np.array([1.0 if p < 1.0 else fibre_softening_factor(1.0, p, kk) for p in phi])
+        assert r[-1] == 0.0 and np.all(np.diff(r) <= 0.0)
+        work = 2.0 * np.sum(r * phi) * (kk + 0.5) / n  # in units of W₀
+        # 1e-6: the midpoint rule's error at the two kinks (φ = 1, k), ~ (Δφ)²/8 each
+        assert he * work == pytest.approx(h_ref, rel=1e-6)
+
+
+def test_fibre_band_softens_a_small_fibre_element_to_its_band_index():
+    """damage.fem.fibre_band_um = 2 on the 1 µm seed at 90°: a fibre element whose criterion
+    fires stays, its stress the kernel's intact stress × r with r at most
+    (k − φ)/((k − 1)·φ) for its failure index φ (k = `fibre_band_ratio`), and is deleted at
+    the step φ reaches k; by then the stress work done on it has all been booked as damage
+    (nothing is left stored at r = 0) and is more than it held at its criterion; the
+    residual stays within the issue's 5 % of the tool work."""
+    from cfrpcut.fem.method import fibre_band_ratio
+    from cfrpcut.materials import props as P
+    from cfrpcut.materials.voigt import principal_extremes
+    model = build_model(small_case(90.0, fibre_band_um=2.0))
+    st = model.state
+    d = st.method
+    pf = d["props_fibre"]
+    fibre = d["phase"] == 1
+    k = fibre_band_ratio(np.sqrt(d["area0"]), 2e-6)
+    assert np.array_equal(d["eps_fail"][fibre], k[fibre]) and np.all(d["eps_fail"][d["phase"] == 2] == 0.0)
+    props = (d["props_fibre"], d["props_matrix"], d["props_ehm"])
+    psi_0, w_0, checked, deleted = {}, {}, 0, None
+    while st.time < model.t_end and deleted is None:
+        alive_before = d["alive"] > 0.0
+        run(st, S.run_block, n_steps=1, block_steps=1)
+        soft = fibre & (d["fstate"][:, 1] > 0.5) & (d["alive"] > 0.0)
+        for e in np.nonzero(soft)[0]:
+            if e not in psi_0:
+                psi_0[e] = S._stored_density(e, d["phase"], d["F"], d["shat"], d["mstate"],
+                                             d["fstate"], *props)
+                w_0[e] = d["w_el"][e]
+            out = np.zeros(6)  # the kernel's intact stress (again, on copies)
+            S._element_material(1, d["F"][e].copy(), d["F"][e].copy(), d["shat"][e].copy(),
+                                d["mstate"][e].copy(), d["fstate"][e].copy(), *props, out)
+            smax, smin = principal_extremes(tuple(out))
+            phi = max(smax / pf[P.ORTHO_XT], -smin / pf[P.ORTHO_XC])
+            assert 0.0 < d["release"][e] <= (k[e] - phi) / ((k[e] - 1.0) * phi) + 1e-12
+            if checked < 50:
+                assert np.allclose(d["stress"][e], d["release"][e] * out, rtol=1e-9,
+                                   atol=1e-9 * np.abs(out).max())
+                checked += 1
+        gone = fibre & alive_before & (d["alive"] <= 0.0)
+        if gone.any():
+            deleted = np.nonzero(gone)[0][0]
+    assert deleted is not None and checked > 0, "no fibre element softened to its band index"
+    e = deleted
+    held, done, booked = psi_0[e] * d["area0"][e], d["w_el"][e], d["wp_el"][e]
+    print(f"element {e}: deleted at step {st.step} (k = {k[e]:.2f}); stress work {done:.3e} J/m, "
+          f"booked {booked / done:.4f} of it, {done / held:.2f} x what it held at its criterion; "
+          f"{len(psi_0)} element(s) softened; at its criterion, work/held {w_0[e] / held:.4f}")
+    # 5 %, as for the matrix band: the damage is booked as each step's fall of r × the step's
+    # mean ψ, exact only as the fall per step → 0 (the last step may take r to 0 at once), and
+    # the kernel's Cauchy stress is linear in the Biot strain, not work-conjugate to it: work
+    # and ψ differ by O(ε), ε up to k·Xt/E1 ≈ 3 % here (0.3 % at the criterion, printed)
+    assert booked == pytest.approx(done, rel=0.05)
+    assert done > 1.5 * held  # k = 2: ~2 × along a proportional path; far above 1 × in any case
     run(st, S.run_block, t_end=model.t_end)
     h = st.history_dict()
     w = h["external_tool_J"][-1] - h["external_tool_J"][0]

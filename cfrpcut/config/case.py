@@ -324,6 +324,12 @@ class FemDamage(Block):
                     "element smaller than h (√area) softens linearly past that point and is "
                     "deleted once it has dissipated h/√area × its plastic work there, what a "
                     "crack band h wide does (an experiment on the seed dependence, docs/fem.md)")
+    fibre_band_um: float = Field(
+        0.0, ge=0.0, le=10.0,
+        description="0: a fibre element is deleted at its max-principal criterion (issue 6); h > "
+                    "0: an element smaller than h (√area) softens linearly past it and is "
+                    "deleted at h/√area × its criterion's stress index, the fibre energy of an h "
+                    "mesh (an experiment on the seed dependence, docs/fem.md)")
     remove_debris: bool = Field(
         False, description="detached fragments that touch neither the tool nor the workpiece are "
                            "removed, their energy booked as eroded (an experiment on the "

@@ -208,12 +208,29 @@ def crack_band_failure_strain(pm: np.ndarray, h_e: np.ndarray, h_ref: float) -> 
     return np.where(h_e < h_ref, eps_u + 2.0 * (h_ref / h_e - 1.0) * w_u / sig_u, 0.0)
 
 
+def fibre_band_ratio(h_e: np.ndarray, h_ref: float) -> np.ndarray:
+    """The failure index k at which a fibre element of size h_e (√area, m) is deleted under a
+    fibre band h_ref wide (`damage.fem.fibre_band_um`; docs/fem.md "A fibre band"); 0 where it
+    is deleted at its criterion (h_ref = 0, or h_e ≥ h_ref).
+
+    The fibre is elastic to its criterion, where it holds W₀ = ½σ*:ε* per volume (Xt²/(2E1)
+    along the fibre); deleted there, a row of elements h wide releases h·W₀ per unit crack
+    length, so the energy falls with the seed. Softening linearly past the criterion to zero
+    stress at index k (`fem.step.element_update`), the element does k·W₀ along a
+    proportional path; h_e·k·W₀ = h_ref·W₀ gives k = h_ref/h_e: the energy of the h_ref mesh
+    at any seed (G_f = h_ref·Xt²/(2E1) along the fibre)."""
+    h_e = np.asarray(h_e, np.float64)
+    if h_ref <= 0.0:
+        return np.zeros_like(h_e)
+    return np.where(h_e < h_ref, h_ref / h_e, 0.0)
+
+
 def method_arrays(cm, tz, props: dict, densities: dict, shear: dict, *, kappa_s: float,
                   kappa_v: float, bulk_q1: float, bulk_q2: float,
                   alive0=None, self_contact: bool = False, penalty_c: float = SELF_CONTACT_PENALTY_C,
                   mass_scale: float = 1.0, release_steps: int = 0,
                   remove_debris: bool = False, far_field_c: float = 0.0,
-                  crack_band_m: float = 0.0) -> tuple[dict, np.ndarray]:
+                  crack_band_m: float = 0.0, fibre_band_m: float = 0.0) -> tuple[dict, np.ndarray]:
     """The ordered dict of the FEM arrays (step.DATA_FIELDS order) and the lumped physical
     nodal masses after the tie (kg/m). alive0 (m,) bool: elements present at the start (None:
     all; `clipped_elements` are not): masses from the live elements only (a node left without
@@ -224,7 +241,9 @@ def method_arrays(cm, tz, props: dict, densities: dict, shear: dict, *, kappa_s:
     many steps before it is deleted (0: deleted at the step its criterion is met).
     remove_debris: detached fragments in flight are removed (`fem.debris`). far_field_c: the
     EHM below the micro zone damped up to this many 1/s (`fem.far_field`; 0: off).
-    crack_band_m: the matrix elements' failure strains (`crack_band_failure_strain`; 0: off)."""
+    crack_band_m: the matrix elements' failure strains (`crack_band_failure_strain`; 0: off).
+    fibre_band_m: the fibre elements' failure index at deletion (`fibre_band_ratio`; 0: off).
+    Both go to eps_fail, where the element is deleted once softening (0: at its criterion)."""
     from cfrpcut.fem.far_field import layer_coefficients
     from cfrpcut.fem.quad import QuadModel, lumped_mass, node_element_incidence
     from cfrpcut.fem.tie import tie_gather
@@ -319,8 +338,9 @@ def method_arrays(cm, tz, props: dict, densities: dict, shear: dict, *, kappa_s:
         db_links=connectivity_links(quads, cm.cohesive_nodes, tie.slaves, tie.masters, tie.weights),
         doomed=np.zeros(m, np.bool_),
         damp=layer_coefficients(X, quads, phase, EHM, far_field_c),
-        eps_fail=np.where(phase == MATRIX, crack_band_failure_strain(
-            props["matrix"], np.sqrt(qm.area0), crack_band_m), 0.0),
+        eps_fail=np.select([phase == MATRIX, phase == FIBRE], [
+            crack_band_failure_strain(props["matrix"], np.sqrt(qm.area0), crack_band_m),
+            fibre_band_ratio(np.sqrt(qm.area0), fibre_band_m)], 0.0),
         w_q=np.zeros(m),
     )
     assert tuple(d) == S.DATA_FIELDS
@@ -391,7 +411,8 @@ def build_model(case, scene=None) -> FemModel:
                                release_steps=case.damage.fem.release_steps,
                                remove_debris=case.damage.fem.remove_debris,
                                far_field_c=case.method.far_field_damping_per_s,
-                               crack_band_m=case.damage.fem.crack_band_um * 1e-6)
+                               crack_band_m=case.damage.fem.crack_band_um * 1e-6,
+                               fibre_band_m=case.damage.fem.fibre_band_um * 1e-6)
     c_max = float(np.max(data["c_el"]))
     cfg = engine_config(case, seed * 1e-6, c_max)
     x = cm.nodes_um * 1e-6

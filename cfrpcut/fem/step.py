@@ -64,8 +64,9 @@ from cfrpcut.fem.tie import tie_gather, tie_interpolate
 from cfrpcut.materials.ehm import ehm_update_plane
 from cfrpcut.materials.fibre import fibre_elastic_energy, fibre_update_plane
 from cfrpcut.materials.matrix import matrix_elastic_energy, matrix_update_plane
-from cfrpcut.materials.props import MAT_NTAB, MAT_TAB
-from cfrpcut.materials.release import release_step, softening_factor
+from cfrpcut.materials.props import MAT_NTAB, MAT_TAB, ORTHO_XC, ORTHO_XT
+from cfrpcut.materials.release import fibre_softening_factor, release_step, softening_factor
+from cfrpcut.materials.voigt import principal_extremes
 
 # prm (float64)
 P_BULK_Q1 = 0          # linear bulk-viscosity coefficient b1
@@ -200,6 +201,10 @@ def element_update(x, v, quads, b0, b, area, lchar, F_old, F, fe_s, dt, w_el, al
       falls linearly with ε̄pl from 1 at the ultimate point to 0 at eps_fail[e]
       (`release.softening_factor`), where it fails; its energy is booked as for n_release
       (which the crack band replaces for it);
+    * a fibre element with eps_fail[e] = k > 0 (`damage.fem.fibre_band_um`,
+      `method.fibre_band_ratio`) likewise, with its failure index φ = max(σ1/Xt, −σ3/Xc) of
+      the kernel's intact stress in place of ε̄pl: r falls from 1 at φ = 1 to 0 at φ = k
+      (`release.fibre_softening_factor`);
     * per block (part (nblocks(m), 4)): Σ of the plastic and of the damage dissipation, the
       number of elements whose kernel returned ok = False and of failed live elements
       (`sum_blocks` adds the blocks in order: the same sums for any thread count)."""
@@ -229,15 +234,23 @@ def element_update(x, v, quads, b0, b, area, lchar, F_old, F, fe_s, dt, w_el, al
                 continue
             ok, fl, dwp, dwd = _element_material(phase[e], F_old[e], F[e], shat[e], mstate[e],
                                                  fstate[e], pf, pm, pe, stress[e])
-            band = eps_fail[e] > 0.0  # crack band (matrix only): softening with ε̄pl
+            band = eps_fail[e] > 0.0  # crack band: softening with ε̄pl (matrix), φ (fibre)
             if fl and ok and (band or n_release > 0.0):
-                if band:
+                if band and phase[e] == 1:
+                    smax, smin = principal_extremes((stress[e, 0], stress[e, 1], stress[e, 2],
+                                                     stress[e, 3], stress[e, 4], stress[e, 5]))
+                    phi = max(smax / pf[ORTHO_XT], -smin / pf[ORTHO_XC])
+                    r_new = fibre_softening_factor(release[e], phi, eps_fail[e])
+                elif band:
                     r_new = softening_factor(release[e], mstate[e, 0],
                                              pm[MAT_TAB + int(pm[MAT_NTAB]) - 1], eps_fail[e])
                 else:
                     r_new = release_step(release[e], n_release)
                 dwp *= 0.5 * (release[e] + r_new)  # the plastic work of the scaled stress
-                dwd += (release[e] - r_new) * _stored_density(e, phase, F, shat, mstate, fstate, pf, pm, pe)
+                psi = _stored_density(e, phase, F, shat, mstate, fstate, pf, pm, pe)
+                if band and phase[e] == 1:  # elastic: ψ at this step's midpoint (second order)
+                    psi = 0.5 * (psi + _fibre_density_at(F_old[e], fstate[e], pf))
+                dwd += (release[e] - r_new) * psi
                 release[e] = r_new
                 for k in range(6):
                     stress[e, k] *= r_new
@@ -260,20 +273,21 @@ def element_update(x, v, quads, b0, b, area, lchar, F_old, F, fe_s, dt, w_el, al
 
 
 @njit(cache=True)
+def _fibre_density_at(F2, fstate, props):
+    """The stored density (J/m³) of a fibre or EHM point (props) at the in-plane F2 (2, 2),
+    F33 = 1."""
+    F3 = np.zeros((3, 3))
+    F3[0, 0], F3[0, 1], F3[1, 0], F3[1, 1], F3[2, 2] = F2[0, 0], F2[0, 1], F2[1, 0], F2[1, 1], 1.0
+    return fibre_elastic_energy(F3, fstate, props)
+
+
+@njit(cache=True)
 def _stored_density(e, phase, F, shat, mstate, fstate, pf, pm, pe):
     """Stored elastic energy density (J/m³) of element e (for the eroded energy)."""
     ph = phase[e]
     if ph == 0:
         return matrix_elastic_energy(shat[e], mstate[e], pm)
-    F3 = np.zeros((3, 3))
-    F3[0, 0] = F[e, 0, 0]
-    F3[0, 1] = F[e, 0, 1]
-    F3[1, 0] = F[e, 1, 0]
-    F3[1, 1] = F[e, 1, 1]
-    F3[2, 2] = 1.0
-    if ph == 1:
-        return fibre_elastic_energy(F3, fstate[e], pf)
-    return fibre_elastic_energy(F3, fstate[e], pe)
+    return _fibre_density_at(F[e], fstate[e], pf if ph == 1 else pe)
 
 
 @njit(cache=True, inline="always")
