@@ -3,11 +3,11 @@
 # failure index (damage.fem.fibre_band_um), so the fibre releases per unit crack what the
 # 1 µm mesh releases. At the 0.75 µm seed over the five layer offsets of
 # campaigns/fem-seed-offsets.yaml with every length held at 1 µm (the matrix crack band and
-# the cohesive penalty length of campaigns/fem-seed-fixed.yaml as well), and over three of
-# two of them with the fibre band alone. The 1 µm cases of fem-seed-offsets are the
+# the cohesive penalty length of campaigns/fem-seed-fixed.yaml as well), and over the same
+# five with the fibre band alone. The 1 µm cases of fem-seed-offsets are the
 # reference; the 1 µm mesh's fibre elements are 0.97 µm (√area), so the band is not quite
 # off there (k = 1.03), and one 1 µm case with all three measures what that changes. About
-# 20 min a 0.75 µm case on one thread.
+# 30 min a 0.75 µm case on one thread beside another.
 version: 1
 name: fem-fibre-band-2d
 description: "2D FEM at θ = 90°, seed 0.75 µm: the fibre band at 1 µm, alone and with the matrix band and penalty length, layer offsets 0-10 µm, one 1 µm reference"
@@ -28,3 +28,6 @@ sweep:
     - {label: all-off5, workpiece.layer_offset_um: 5.0, damage.fem.crack_band_um: 1.0, materials.interface.penalty_length_um: 1.0}
     - {label: all-off7.5, workpiece.layer_offset_um: 7.5, damage.fem.crack_band_um: 1.0, materials.interface.penalty_length_um: 1.0}
     - {label: all-off10, workpiece.layer_offset_um: 10.0, damage.fem.crack_band_um: 1.0, materials.interface.penalty_length_um: 1.0}
+    - {label: fibre-off5, workpiece.layer_offset_um: 5.0}
+    - {label: fibre-off7.5, workpiece.layer_offset_um: 7.5}
+    - {label: fibre-off10, workpiece.layer_offset_um: 10.0}
