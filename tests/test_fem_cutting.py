@@ -244,6 +244,16 @@ def _band_work(pm, eps, n=200000):
     return float(np.sum(sig) * eps / n)
 
 
+def _kernel_stress(d, e, phase):
+    """Element e's stress from its phase's kernel at its current state, on copies (the
+    state is not advanced): the intact stress a band scales."""
+    out = np.zeros(6)
+    S._element_material(phase, d["F"][e].copy(), d["F"][e].copy(), d["shat"][e].copy(),
+                        d["mstate"][e].copy(), d["fstate"][e].copy(), d["props_fibre"],
+                        d["props_matrix"], d["props_ehm"], out)
+    return out
+
+
 def test_crack_band_failure_strain_releases_the_band_energy():
     """`crack_band_failure_strain` against an independent integral of the band's stress–strain
     curve (hardening to the ultimate point, linear softening to ε̄f): an element of width
@@ -294,9 +304,7 @@ def test_crack_band_softens_a_small_matrix_element_to_its_failure_strain():
             r = 1.0 - (d["mstate"][e, 0] - eps_u) / (d["eps_fail"][e] - eps_u)
             assert 0.0 < r < 1.0 and d["release"][e] <= r + 1e-12
             if checked < 50:  # the stress is the kernel's (again, on copies) × the factor
-                out = np.zeros(6)
-                S._element_material(0, d["F"][e].copy(), d["F"][e].copy(), d["shat"][e].copy(),
-                                    d["mstate"][e].copy(), d["fstate"][e].copy(), *props, out)
+                out = _kernel_stress(d, e, 0)
                 assert np.allclose(d["stress"][e], d["release"][e] * out, rtol=1e-9,
                                    atol=1e-9 * np.abs(out).max())
                 checked += 1
@@ -346,9 +354,9 @@ def test_fibre_band_ratio_gives_the_band_energy_on_a_proportional_path():
 
 def test_fibre_band_softens_a_small_fibre_element_to_its_band_index():
     """damage.fem.fibre_band_um = 2 on the 1 µm seed at 90°: a fibre element whose criterion
-    fires stays, its stress the kernel's intact stress × r with r at most
-    (k − φ)/((k − 1)·φ) for its failure index φ (k = `fibre_band_ratio`), and is deleted at
-    the step φ reaches k; by then the stress work done on it has all been booked as damage
+    fires stays, its stress the kernel's intact stress × r, r the least of
+    (k − φ)/((k − 1)·φ) over its steps so far (φ its failure index, k = `fibre_band_ratio`),
+    and is deleted at the step φ reaches k; by then the stress work done on it has all been booked as damage
     (nothing is left stored at r = 0) and is more than it held at its criterion; the
     residual stays within the issue's 5 % of the tool work."""
     from cfrpcut.fem.method import fibre_band_ratio
@@ -362,7 +370,12 @@ def test_fibre_band_softens_a_small_fibre_element_to_its_band_index():
     k = fibre_band_ratio(np.sqrt(d["area0"]), 2e-6)
     assert np.array_equal(d["eps_fail"][fibre], k[fibre]) and np.all(d["eps_fail"][d["phase"] == 2] == 0.0)
     props = (d["props_fibre"], d["props_matrix"], d["props_ehm"])
-    psi_0, w_0, checked, deleted = {}, {}, 0, None
+    def index(e):  # φ of the kernel's intact stress (again, on copies)
+        out = _kernel_stress(d, e, 1)
+        smax, smin = principal_extremes(tuple(out))
+        return max(smax / pf[P.ORTHO_XT], -smin / pf[P.ORTHO_XC]), out
+
+    psi_0, w_0, r_want, checked, deleted = {}, {}, {}, 0, None
     while st.time < model.t_end and deleted is None:
         alive_before = d["alive"] > 0.0
         run(st, S.run_block, n_steps=1, block_steps=1)
@@ -372,12 +385,10 @@ def test_fibre_band_softens_a_small_fibre_element_to_its_band_index():
                 psi_0[e] = S._stored_density(e, d["phase"], d["F"], d["shat"], d["mstate"],
                                              d["fstate"], *props)
                 w_0[e] = d["w_el"][e]
-            out = np.zeros(6)  # the kernel's intact stress (again, on copies)
-            S._element_material(1, d["F"][e].copy(), d["F"][e].copy(), d["shat"][e].copy(),
-                                d["mstate"][e].copy(), d["fstate"][e].copy(), *props, out)
-            smax, smin = principal_extremes(tuple(out))
-            phi = max(smax / pf[P.ORTHO_XT], -smin / pf[P.ORTHO_XC])
-            assert 0.0 < d["release"][e] <= (k[e] - phi) / ((k[e] - 1.0) * phi) + 1e-12
+            phi, out = index(e)
+            # the factor of this step's φ, never above the last step's (it does not recover)
+            r_want[e] = min(r_want.get(e, 1.0), max(0.0, (k[e] - phi) / ((k[e] - 1.0) * phi)))
+            assert 0.0 < d["release"][e] == pytest.approx(r_want[e], rel=1e-12)
             if checked < 50:
                 assert np.allclose(d["stress"][e], d["release"][e] * out, rtol=1e-9,
                                    atol=1e-9 * np.abs(out).max())
@@ -385,6 +396,7 @@ def test_fibre_band_softens_a_small_fibre_element_to_its_band_index():
         gone = fibre & alive_before & (d["alive"] <= 0.0)
         if gone.any():
             deleted = np.nonzero(gone)[0][0]
+            assert deleted in r_want and index(deleted)[0] >= k[deleted]  # at the step φ ≥ k
     assert deleted is not None and checked > 0, "no fibre element softened to its band index"
     e = deleted
     held, done, booked = psi_0[e] * d["area0"][e], d["w_el"][e], d["wp_el"][e]

@@ -235,8 +235,9 @@ def element_update(x, v, quads, b0, b, area, lchar, F_old, F, fe_s, dt, w_el, al
             ok, fl, dwp, dwd = _element_material(phase[e], F_old[e], F[e], shat[e], mstate[e],
                                                  fstate[e], pf, pm, pe, stress[e])
             band = eps_fail[e] > 0.0  # crack band: softening with ε̄pl (matrix), φ (fibre)
+            fibre_band = band and phase[e] == 1
             if fl and ok and (band or n_release > 0.0):
-                if band and phase[e] == 1:
+                if fibre_band:
                     smax, smin = principal_extremes((stress[e, 0], stress[e, 1], stress[e, 2],
                                                      stress[e, 3], stress[e, 4], stress[e, 5]))
                     phi = max(smax / pf[ORTHO_XT], -smin / pf[ORTHO_XC])
@@ -248,7 +249,7 @@ def element_update(x, v, quads, b0, b, area, lchar, F_old, F, fe_s, dt, w_el, al
                     r_new = release_step(release[e], n_release)
                 dwp *= 0.5 * (release[e] + r_new)  # the plastic work of the scaled stress
                 psi = _stored_density(e, phase, F, shat, mstate, fstate, pf, pm, pe)
-                if band and phase[e] == 1:  # elastic: ψ at this step's midpoint (second order)
+                if fibre_band:  # elastic: ψ at this step's midpoint (second order)
                     psi = 0.5 * (psi + _fibre_density_at(F_old[e], fstate[e], pf))
                 dwd += (release[e] - r_new) * psi
                 release[e] = r_new
