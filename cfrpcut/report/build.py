@@ -292,6 +292,7 @@ def analyse_result(res, alias: str | None = None, status: dict | None = None) ->
     row["damage_depth_far_end_um"] = _f(s.get("damage_depth_far_end_um"))
     for k in ("failed_element_depth_um", "debond_longest_um", "debond_depth_um"):  # FEM only
         row[k] = _f(s.get(k))
+    row["fibre_layers_failed"] = row["fibre_bending_share"] = float("nan")  # FEM, from the frames
     row["chip_morphology"] = s.get("chip_morphology")
     row["chip_largest_fraction"] = _f(s.get("chip_largest_fraction"))
     row["chip_n_fragments"] = _f(s.get("chip_n_fragments"))
@@ -432,6 +433,10 @@ def _frames_fem(res, row, last, notes) -> None:
         db = debonding_of_frames(first, last, y_cut)
         if db is not None:
             row["debond_longest_um"], row["debond_depth_um"] = db.longest_um, db.depth_um
+    from cfrpcut.analysis.fibre_failure import first_failures_of_frames
+    lf = first_failures_of_frames(res.frames, a, el)
+    if lf is not None:
+        row["fibre_layers_failed"], row["fibre_bending_share"] = float(lf.n_failed), lf.share_below
     live_nodes = np.zeros(pos.shape[0], bool)
     live_nodes[np.unique(el[ea])] = True
     anchor = live_nodes & (pos[:, 1] <= pos[live_nodes, 1].min() + h)

@@ -35,6 +35,7 @@ FORCE_COLUMNS: dict[str, str] = {
     "edge_radius_um": "um", "damage_depth_um": "um", "damage_depth_kind": "", "damage_depth_entry_um": "um",
     "damage_depth_far_end_um": "um",
     "failed_element_depth_um": "um", "debond_longest_um": "um", "debond_depth_um": "um",
+    "fibre_layers_failed": "", "fibre_bending_share": "",
     "chip_morphology": "", "chip_largest_fraction": "", "chip_n_fragments": "",
     "run_time_s": "s", "n_nodes": "", "n_steps": "",
     "ke_over_ie": "", "ke_over_ie_mean": "", "ke_over_ie_share_above_limit": "",
