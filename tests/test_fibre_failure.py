@@ -88,3 +88,16 @@ def test_nothing_to_measure():
                                     ATTRS) is None
     lf = first_failures_of_frames(fr, ATTRS)       # 16 and 28.5 reached, none failed
     assert lf.n_reached == 2 and lf.n_failed == 0 and np.isnan(lf.share_below)
+
+
+def test_the_tool_x_from_its_displacement_and_the_scene():
+    """Frames written without `tool_x_m` (older files) give the tool's x as the scene's start
+    + `tool_displacement_m`, the same layers as with it."""
+    nodes, cells, c, fibre = _mesh()
+    x, y = c[:, 0], c[:, 1]
+    fr = _frames(nodes, cells, fibre, {2: fibre & (x > 12.5) & (x < 14.0) & (y > -5.0) & (y < -3.0)},
+                 [0.0, 10.0, 20.0])
+    old = [{**{k: v for k, v in f.items() if k != "tool_x_m"}, "tool_displacement_m": f["tool_x_m"] + 5e-6}
+           for f in fr]
+    lf = first_failures_of_frames(old, ATTRS, scene={"tool_start_um": [-5.0, PLANE]})
+    assert lf.n_reached == 1 and lf.heights_um == pytest.approx([11.0])

@@ -46,6 +46,12 @@ class LayerFailures:
         return float(np.mean(self.heights_um < -BELOW_UM)) if self.heights_um.size else float("nan")
 
 
+def crosses_plane(fibre_axis) -> bool:
+    """Whether layers along this axis cross the cutting plane (not parallel to the cut)."""
+    a = np.asarray(fibre_axis, dtype=np.float64)[:2]
+    return bool(abs(a[1]) >= 1e-6 * np.hypot(a[0], a[1]))
+
+
 def fibre_layers(centroids_um: np.ndarray, fibre_axis, gap_um: float) -> np.ndarray:
     """Layer index per centroid (0, 1, … in order across the fibres): split where the sorted
     distance across the fibre axis jumps by more than gap_um."""
@@ -70,7 +76,7 @@ def first_failures(pos0_um, elements, fibre, alive, tool_x_um, fibre_axis, cutti
     alive = np.asarray(alive, dtype=bool)[:, fib]
     tx = np.asarray(tool_x_um, dtype=np.float64)
     a = np.asarray(fibre_axis, dtype=np.float64)[:2]
-    if abs(a[1]) < 1e-6 * np.hypot(a[0], a[1]):
+    if not crosses_plane(a):
         raise ValueError("fibre layers parallel to the cut do not cross the cutting plane")
     c = np.asarray(pos0_um, dtype=np.float64)[el[fib]].mean(axis=1)
     layer = fibre_layers(c, a, gap_um)
@@ -93,10 +99,11 @@ def first_failures(pos0_um, elements, fibre, alive, tool_x_um, fibre_axis, cutti
     return LayerFailures(np.asarray(heights)[order], np.asarray(crossings)[order], reached)
 
 
-def first_failures_of_frames(frames, scene_attrs, elements=None) -> LayerFailures | None:
+def first_failures_of_frames(frames, scene_attrs, elements=None, scene=None) -> LayerFailures | None:
     """`first_failures` from an FEM result's frames (`element_alive`, `element_phase`,
-    `elements` or the `elements` given, `tool_x_m`) and its scene attributes; None where the
-    frames lack those fields, there are fewer than two, or the layers do not cross the plane."""
+    `elements` or the `elements` given, the tool's x as `surface.tool_x_of_frame_um` reads it
+    with `scene`) and its scene attributes; None where the frames lack those fields, there are
+    fewer than two, or the layers do not cross the plane."""
     from cfrpcut.analysis.surface import cut_start_um, tool_x_of_frame_um
 
     if len(frames) < 2:
@@ -106,11 +113,11 @@ def first_failures_of_frames(frames, scene_attrs, elements=None) -> LayerFailure
     if el is None or "element_alive" not in first or "element_phase" not in first:
         return None
     axis = np.asarray(scene_attrs["fibre_axis"], dtype=np.float64)
-    if abs(axis[1]) < 1e-6:
+    if not crosses_plane(axis):
         return None
     fibre = np.asarray(first["element_phase"]) == FIBRE
     alive = np.array([np.asarray(frames[i]["element_alive"], bool) for i in range(len(frames))])
-    tx = np.array([tool_x_of_frame_um(frames[i], {}) for i in range(len(frames))])
+    tx = np.array([tool_x_of_frame_um(frames[i], scene or {}) for i in range(len(frames))])
     h = float(scene_attrs["resolution_um"])
     gap = 0.5 * float(scene_attrs["matrix_gap_um"]) + h
     reach = REACH_PERIODS * float(scene_attrs["period_along_cut_um"])
@@ -119,5 +126,5 @@ def first_failures_of_frames(frames, scene_attrs, elements=None) -> LayerFailure
                           cut_start_um(scene_attrs), gap, reach)
 
 
-__all__ = ["BELOW_UM", "REACH_PERIODS", "LayerFailures", "fibre_layers", "first_failures",
+__all__ = ["BELOW_UM", "REACH_PERIODS", "LayerFailures", "crosses_plane", "fibre_layers", "first_failures",
            "first_failures_of_frames"]

@@ -434,7 +434,7 @@ def _frames_fem(res, row, last, notes) -> None:
         if db is not None:
             row["debond_longest_um"], row["debond_depth_um"] = db.longest_um, db.depth_um
     from cfrpcut.analysis.fibre_failure import first_failures_of_frames
-    lf = first_failures_of_frames(res.frames, a, el)
+    lf = first_failures_of_frames(res.frames, a, el, res.scene)
     if lf is not None:
         row["fibre_layers_failed"], row["fibre_bending_share"] = float(lf.n_failed), lf.share_below
     live_nodes = np.zeros(pos.shape[0], bool)
