@@ -101,3 +101,37 @@ def test_the_tool_x_from_its_displacement_and_the_scene():
            for f in fr]
     lf = first_failures_of_frames(old, ATTRS, scene={"tool_start_um": [-5.0, PLANE]})
     assert lf.n_reached == 1 and lf.heights_um == pytest.approx([11.0])
+
+
+def _sph_frames(points, fibre, damaged, tool_x, removed=None):
+    """SPH frames of particles at `points` (µm, fixed): `damaged[k]` (a mask) damaged from
+    frame k on, `removed[k]` removed as debris from frame k on."""
+    d = np.zeros(len(points))
+    alive = np.ones(len(points), bool)
+    out = []
+    for k, tx in enumerate(tool_x):
+        d = np.where(damaged.get(k, np.zeros(len(points), bool)), 1.0, d)
+        alive = alive & ~(removed or {}).get(k, np.zeros(len(points), bool))
+        out.append({"position_m": points * 1e-6, "phase": fibre.astype(np.int8), "damage": d.copy(),
+                    "alive": alive.copy(), "tool_x_m": tx * 1e-6})
+    return out
+
+
+def test_sph_particles_damaged_at_the_contact_and_below_the_plane():
+    """The same layers as particles (at the cells' centres): a fibre particle fails when it is
+    damaged or removed; matrix damage does not count."""
+    _, _, c, fibre = _mesh()
+    x, y = c[:, 0], c[:, 1]
+    damaged = {
+        1: ~fibre & (y < -20.0),                                         # matrix: not a fibre failure
+        2: fibre & (x > 12.5) & (x < 14.0) & (y > -5.0) & (y < -3.0),    # 16: 11 µm above the plane
+        3: fibre & (x > 25.0) & (x < 32.5) & (y > -29.0) & (y < -27.0),  # 28.5: 13 µm below it
+    }
+    removed = {4: fibre & (x > 40.0) & (x < 41.0) & (y > -2.0)}          # 41: debris off its top
+    lf = first_failures_of_frames(_sph_frames(c, fibre, damaged, [0.0, 10.0, 20.0, 30.0, 45.0], removed),
+                                  ATTRS)
+    assert lf.n_reached == 3 and lf.n_failed == 3
+    assert np.allclose(lf.heights_um, [11.0, -13.0, 14.0]) and lf.share_below == pytest.approx(1 / 3)
+    # an SPH frame without the damage field measures nothing
+    fr = [{k: v for k, v in f.items() if k != "damage"} for f in _sph_frames(c, fibre, damaged, [0.0, 30.0])]
+    assert first_failures_of_frames(fr, ATTRS) is None

@@ -302,10 +302,11 @@ def test_claims_constructed():
     for longest, want in ((20.0, rc.HOLDS), (12.0, rc.FAILS), (100.0, rc.FAILS)):  # ~17 µm ± 25 %
         fd = _rows(fem={135.0: {"debond_longest_um": longest, "debond_depth_um": 40.0}})
         assert _status(rc.evaluate_claims(fd), "fem_debond_length_135deg", 135) == want, longest
-    assert _status(c, "fem_fibre_cut_at_contact_90deg", 90) == rc.NOT_EVALUATED  # no frames measured
-    for share, want in ((0.0, rc.HOLDS), (0.2, rc.FAILS)):  # the paper: no layer bent to failure
-        fd = _rows(fem={90.0: {"fibre_bending_share": share, "fibre_layers_failed": 5.0}})
-        assert _status(rc.evaluate_claims(fd), "fem_fibre_cut_at_contact_90deg", 90) == want, share
+    for m in ("fem", "sph"):
+        assert _status(c, f"{m}_fibre_cut_at_contact_90deg", 90) == rc.NOT_EVALUATED  # no frames measured
+        for share, want in ((0.0, rc.HOLDS), (0.2, rc.FAILS)):  # the paper: no layer bent to failure
+            fd = _rows(**{m: {90.0: {"fibre_bending_share": share, "fibre_layers_failed": 5.0}}})
+            assert _status(rc.evaluate_claims(fd), f"{m}_fibre_cut_at_contact_90deg", 90) == want, (m, share)
     assert _status(c, "sph_fc_closer_to_measured", 0) == rc.NOT_EVALUATED  # no --measured
     # a missing FEM value at one θ: that θ and the whole claim are not evaluated
     f2 = _rows(sph={t: {"Ft_mean_N_per_mm": 0.1} for t in th4},

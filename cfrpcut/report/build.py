@@ -292,7 +292,7 @@ def analyse_result(res, alias: str | None = None, status: dict | None = None) ->
     row["damage_depth_far_end_um"] = _f(s.get("damage_depth_far_end_um"))
     for k in ("failed_element_depth_um", "debond_longest_um", "debond_depth_um"):  # FEM only
         row[k] = _f(s.get(k))
-    row["fibre_layers_failed"] = row["fibre_bending_share"] = float("nan")  # FEM, from the frames
+    row["fibre_layers_failed"] = row["fibre_bending_share"] = float("nan")  # from the frames (_fibre_layers)
     row["chip_morphology"] = s.get("chip_morphology")
     row["chip_largest_fraction"] = _f(s.get("chip_largest_fraction"))
     row["chip_n_fragments"] = _f(s.get("chip_n_fragments"))
@@ -378,6 +378,7 @@ def _frames_sph(res, row, last, notes) -> None:
             row["damage_depth_kind"] = SPH_DAMAGE_KIND
         else:
             notes.append("damage depth: the frames hold no damage field")
+    _fibre_layers(res, row)
     if row["chip_morphology"] is None:
         if "phase" in last:
             c = chip.morphology_sph_frame(res.frames[0], last, res.scene, a)
@@ -386,6 +387,14 @@ def _frames_sph(res, row, last, notes) -> None:
             row["chip_n_fragments"] = c.n_fragments
         else:
             notes.append("chip: the frames hold no phase field")
+
+
+def _fibre_layers(res, row, elements=None) -> None:
+    """`fibre_layers_failed`, `fibre_bending_share` from the frames (analysis/fibre_failure.py)."""
+    from cfrpcut.analysis.fibre_failure import first_failures_of_frames
+    lf = first_failures_of_frames(res.frames, res.scene_attrs, elements, res.scene)
+    if lf is not None:
+        row["fibre_layers_failed"], row["fibre_bending_share"] = float(lf.n_failed), lf.share_below
 
 
 def _frames_fem(res, row, last, notes) -> None:
@@ -433,10 +442,7 @@ def _frames_fem(res, row, last, notes) -> None:
         db = debonding_of_frames(first, last, y_cut)
         if db is not None:
             row["debond_longest_um"], row["debond_depth_um"] = db.longest_um, db.depth_um
-    from cfrpcut.analysis.fibre_failure import first_failures_of_frames
-    lf = first_failures_of_frames(res.frames, a, el, res.scene)
-    if lf is not None:
-        row["fibre_layers_failed"], row["fibre_bending_share"] = float(lf.n_failed), lf.share_below
+    _fibre_layers(res, row, el)
     live_nodes = np.zeros(pos.shape[0], bool)
     live_nodes[np.unique(el[ea])] = True
     anchor = live_nodes & (pos[:, 1] <= pos[live_nodes, 1].min() + h)

@@ -10,7 +10,8 @@ Sources (shared/reference/data.md, "What the paper reports"): thrust SPH above F
 angle; SPH bouncing back at 0° ≈ the edge radius (5 µm); SPH damage depth 0° ~12, 45° ~24,
 90° ~24 µm, with FEM damage (failed elements) shallower; FEM longest debond at 135° ~17 µm;
 FEM at 90° fibres cut at the contact point, "no bending failure [...] below the cutting plane"
-(section 4.1.1, Type IV; analysis/fibre_failure.py);
+(section 4.1.1, Type IV), and SPH "a fibre failure due to compression at the contact point",
+the same mechanism (section 4.2; analysis/fibre_failure.py);
 chip morphology, the paper's Figure 29: SPH segmented at 0°, continuous at 45° and 90°; FEM
 fragmented at every θ.
 """
@@ -38,9 +39,10 @@ DAMAGE_DEPTH_REL_TOL = 0.25
 #: FEM at 135°: "a maximum debonding length of ~17 µm" (section 4.1.1; analysis/debond.py), read
 #: off the same kind of contour plot as the damage depths, so the same ±25 %
 PAPER_FEM_DEBOND_135_UM = 17.0
-#: FEM at 90°: the share of fibre layers that fail first below the cutting plane; the paper
-#: observed none ("No bending failure [...] was observed", section 4.1.1)
-PAPER_FEM_BENDING_SHARE_90 = 0.0
+#: at 90°: the share of fibre layers that fail first below the cutting plane; the paper's FEM
+#: observed none ("No bending failure [...] was observed", section 4.1.1), its SPH a failure
+#: "due to compression at the contact point", "similar to [...] the FEM model" (section 4.2)
+PAPER_BENDING_SHARE_90 = 0.0
 #: Figure 29
 PAPER_SPH_MORPHOLOGY = {0.0: ("segmented",), 45.0: ("continuous",), 90.0: ("continuous",)}
 FRAGMENTED = ("segmented", "powder-like")  # "fragmented" in our classes: not one continuous chip
@@ -185,17 +187,19 @@ def evaluate_claims(forces: pd.DataFrame, measured: pd.DataFrame | None = None) 
                     "detail": f"longest debond {_fmt(v, 'µm')}, down to {_fmt(_num(f, 'debond_depth_um'), 'µm')} "
                               "below the cutting plane"})
 
-        # --- C4c: FEM 90°, fibres cut at the contact, none bent to failure below the plane
-        f = pick(prim, "fem", dim, 90.0)
-        v, n = _num(f, "fibre_bending_share"), _num(f, "fibre_layers_failed")
-        status = NOT_EVALUATED if not np.isfinite(v) else (HOLDS if v <= PAPER_FEM_BENDING_SHARE_90 else FAILS)
-        out.append({"claim": "fem_fibre_cut_at_contact_90deg", "dimension": dim, "theta_deg": 90.0,
-                    "statement": "FEM fibres cut at the contact point, no bending failure below the cutting plane at 90°",
-                    "our_value": v, "paper_value": PAPER_FEM_BENDING_SHARE_90, "unit": "share of fibre layers",
-                    "rule": "no layer fails first below the cutting plane", "status": status,
-                    "detail": "missing (FEM frames at 90°)" if not np.isfinite(v) else
-                              f"{round(v * n)} of {round(n)} fibre layers failed first more than "
-                              f"{BELOW_UM:g} µm below the cutting plane"})
+        # --- C4c: at 90° both methods cut the fibre at the contact, none bent to failure below the plane
+        for method, name in (("fem", "FEM"), ("sph", "SPH")):
+            f = pick(prim, method, dim, 90.0)
+            v, n = _num(f, "fibre_bending_share"), _num(f, "fibre_layers_failed")
+            status = NOT_EVALUATED if not np.isfinite(v) else (HOLDS if v <= PAPER_BENDING_SHARE_90 else FAILS)
+            out.append({"claim": f"{method}_fibre_cut_at_contact_90deg", "dimension": dim, "theta_deg": 90.0,
+                        "statement": f"{name} fibres cut at the contact point, no bending failure below the "
+                                     "cutting plane at 90°",
+                        "our_value": v, "paper_value": PAPER_BENDING_SHARE_90, "unit": "share of fibre layers",
+                        "rule": "no layer fails first below the cutting plane", "status": status,
+                        "detail": f"missing ({name} frames at 90°)" if not np.isfinite(v) else
+                                  f"{round(v * n)} of {round(n)} fibre layers failed first more than "
+                                  f"{BELOW_UM:g} µm below the cutting plane"})
 
         # --- C5: chip morphology against Figure 29
         for th, want in PAPER_SPH_MORPHOLOGY.items():
