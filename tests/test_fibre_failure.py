@@ -86,6 +86,10 @@ def test_nothing_to_measure():
     assert first_failures_of_frames(fr, {**ATTRS, "fibre_axis": [1.0, 0.0, 0.0]}) is None   # θ = 0
     assert first_failures_of_frames([{k: v for k, v in f.items() if k != "element_phase"} for f in fr],
                                     ATTRS) is None
+    # FEM frames without element_alive: not read as SPH particles from their node phase and damage
+    nodal = [{**{k: v for k, v in f.items() if k != "element_alive"}, "phase": np.ones(len(nodes), np.int8),
+              "damage": np.ones(len(nodes))} for f in fr]
+    assert first_failures_of_frames(nodal, ATTRS) is None
     lf = first_failures_of_frames(fr, ATTRS)       # 16 and 28.5 reached, none failed
     assert lf.n_reached == 2 and lf.n_failed == 0 and np.isnan(lf.share_below)
 

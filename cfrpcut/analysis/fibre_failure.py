@@ -106,9 +106,9 @@ def _fibre_items(frames, elements):
     flag (the fibre's `damaged`, materials/fibre.py) or their removal as debris (`alive`)."""
     first = frames[0]
     pos0 = np.asarray(first["position_m"], dtype=np.float64)[:, :2] * 1e6
-    if "element_alive" in first:
-        el = first.get("elements", elements)
-        if el is None or "element_phase" not in first:
+    el = first.get("elements", elements)
+    if el is not None or "element_alive" in first:   # FEM: its node `phase`/`damage` are not these
+        if el is None or "element_alive" not in first or "element_phase" not in first:
             return None
         fib = np.nonzero(np.asarray(first["element_phase"]) == FIBRE)[0]
         points = pos0[np.asarray(el, dtype=np.int64)[fib]].mean(axis=1)
