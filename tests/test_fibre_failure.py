@@ -5,24 +5,12 @@ import numpy as np
 import pytest
 
 from cfrpcut.analysis.fibre_failure import BELOW_UM, fibre_layers, first_failures_of_frames
+from fibre_layers_support import fibre_lattice, sph_frames
 
 PLANE = -15.0
 ATTRS = {"fibre_axis": [0.0, 1.0, 0.0], "resolution_um": 1.0, "matrix_gap_um": 5.0,
          "period_along_cut_um": 12.5, "cutting_plane_y_um": PLANE, "tool_contact_x_um": -10.0,
          "depth_um": 15.0}   # the cut's transient ends at x = 5 µm
-
-
-def _mesh():
-    """1 µm cells on x ∈ [−10, 60], y ∈ [−40, 0]; vertical fibres 7.5 µm wide every 12.5 µm
-    from x = 0 (cells with their centre in one are fibre)."""
-    xs, ys = np.arange(-10.0, 61.0), np.arange(-40.0, 1.0)
-    nx = xs.size
-    nodes = np.array([(x, y) for y in ys for x in xs])
-    cells = np.array([(j * nx + i, j * nx + i + 1, (j + 1) * nx + i + 1, (j + 1) * nx + i)
-                      for j in range(ys.size - 1) for i in range(nx - 1)])
-    c = nodes[cells].mean(axis=1)
-    fibre = (c[:, 0] >= 0.0) & (np.mod(c[:, 0], 12.5) < 7.5)
-    return nodes, cells, c, fibre
 
 
 def _frames(nodes, cells, fibre, deletions, tool_x):
@@ -39,7 +27,7 @@ def _frames(nodes, cells, fibre, deletions, tool_x):
 
 
 def test_layers_at_the_contact_and_below_the_plane_are_told_apart():
-    nodes, cells, c, fibre = _mesh()
+    nodes, cells, c, fibre = fibre_lattice()
     x, y = c[:, 0], c[:, 1]
     # layers (cell centres 0.5–6.5, 12.5–19.5, 25.5–31.5, 37.5–44.5, 50.5–56.5 µm) cross the
     # plane at 3.5 (the entry: left out), 16, 28.5, 41 and 53.5 µm
@@ -63,7 +51,7 @@ def test_layers_at_the_contact_and_below_the_plane_are_told_apart():
 
 
 def test_a_failure_just_under_the_plane_is_at_the_contact():
-    nodes, cells, c, fibre = _mesh()
+    nodes, cells, c, fibre = fibre_lattice()
     x, y = c[:, 0], c[:, 1]
     just = fibre & (x > 12.5) & (x < 14.0) & (y < PLANE) & (y > PLANE - 2.0)   # 0.5 and 1.5 µm under it
     lf = first_failures_of_frames(_frames(nodes, cells, fibre, {2: just}, [0.0, 10.0, 20.0]), ATTRS)
@@ -80,7 +68,7 @@ def test_inclined_layers_are_grouped_across_the_fibres():
 
 
 def test_nothing_to_measure():
-    nodes, cells, c, fibre = _mesh()
+    nodes, cells, c, fibre = fibre_lattice()
     fr = _frames(nodes, cells, fibre, {}, [0.0, 30.0])
     assert first_failures_of_frames(fr[:1], ATTRS) is None                       # one frame
     assert first_failures_of_frames(fr, {**ATTRS, "fibre_axis": [1.0, 0.0, 0.0]}) is None   # θ = 0
@@ -97,7 +85,7 @@ def test_nothing_to_measure():
 def test_the_tool_x_from_its_displacement_and_the_scene():
     """Frames written without `tool_x_m` (older files) give the tool's x as the scene's start
     + `tool_displacement_m`, the same layers as with it."""
-    nodes, cells, c, fibre = _mesh()
+    nodes, cells, c, fibre = fibre_lattice()
     x, y = c[:, 0], c[:, 1]
     fr = _frames(nodes, cells, fibre, {2: fibre & (x > 12.5) & (x < 14.0) & (y > -5.0) & (y < -3.0)},
                  [0.0, 10.0, 20.0])
@@ -107,24 +95,10 @@ def test_the_tool_x_from_its_displacement_and_the_scene():
     assert lf.n_reached == 1 and lf.heights_um == pytest.approx([11.0])
 
 
-def _sph_frames(points, fibre, damaged, tool_x, removed=None):
-    """SPH frames of particles at `points` (µm, fixed): `damaged[k]` (a mask) damaged from
-    frame k on, `removed[k]` removed as debris from frame k on."""
-    d = np.zeros(len(points))
-    alive = np.ones(len(points), bool)
-    out = []
-    for k, tx in enumerate(tool_x):
-        d = np.where(damaged.get(k, np.zeros(len(points), bool)), 1.0, d)
-        alive = alive & ~(removed or {}).get(k, np.zeros(len(points), bool))
-        out.append({"position_m": points * 1e-6, "phase": fibre.astype(np.int8), "damage": d.copy(),
-                    "alive": alive.copy(), "tool_x_m": tx * 1e-6})
-    return out
-
-
 def test_sph_particles_damaged_at_the_contact_and_below_the_plane():
     """The same layers as particles (at the cells' centres): a fibre particle fails when it is
     damaged or removed; matrix damage does not count."""
-    _, _, c, fibre = _mesh()
+    _, _, c, fibre = fibre_lattice()
     x, y = c[:, 0], c[:, 1]
     damaged = {
         1: ~fibre & (y < -20.0),                                         # matrix: not a fibre failure
@@ -132,10 +106,10 @@ def test_sph_particles_damaged_at_the_contact_and_below_the_plane():
         3: fibre & (x > 25.0) & (x < 32.5) & (y > -29.0) & (y < -27.0),  # 28.5: 13 µm below it
     }
     removed = {4: fibre & (x > 40.0) & (x < 41.0) & (y > -2.0)}          # 41: debris off its top
-    lf = first_failures_of_frames(_sph_frames(c, fibre, damaged, [0.0, 10.0, 20.0, 30.0, 45.0], removed),
+    lf = first_failures_of_frames(sph_frames(c, fibre, damaged, [0.0, 10.0, 20.0, 30.0, 45.0], removed),
                                   ATTRS)
     assert lf.n_reached == 3 and lf.n_failed == 3
     assert np.allclose(lf.heights_um, [11.0, -13.0, 14.0]) and lf.share_below == pytest.approx(1 / 3)
     # an SPH frame without the damage field measures nothing
-    fr = [{k: v for k, v in f.items() if k != "damage"} for f in _sph_frames(c, fibre, damaged, [0.0, 30.0])]
+    fr = [{k: v for k, v in f.items() if k != "damage"} for f in sph_frames(c, fibre, damaged, [0.0, 30.0])]
     assert first_failures_of_frames(fr, ATTRS) is None

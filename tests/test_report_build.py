@@ -241,19 +241,14 @@ def test_fibre_layers_of_an_sph_case(tmp_path):
     13 µm below it (bent): two layers failed, half of them below the plane (exact by construction)."""
     from cfrpcut.report.build import analyse_result
     from cfrpcut.results.hdf5 import read_result
+    from fibre_layers_support import fibre_lattice, sph_frames
     case = _case("sph", 90.0, name="sph90")
     scene = build_scene(case)
-    X, Y = np.meshgrid(np.arange(-9.5, 60.0), np.arange(-39.5, 0.0), indexing="ij")
-    x, y = X.ravel(), Y.ravel()
-    fibre = (x >= 0.0) & (np.mod(x, 12.5) < 7.5)
+    _, _, c, fibre = fibre_lattice()
+    x, y = c[:, 0], c[:, 1]
     hit = {2: fibre & (x > 12.5) & (x < 14.0) & (y > -5.0) & (y < -3.0),
            3: fibre & (x > 25.0) & (x < 32.5) & (y > -29.0) & (y < -27.0)}
-    frames, d = [], np.zeros(x.size)
-    for k, tx in enumerate((0.0, 10.0, 20.0, 30.0)):
-        d = np.where(hit.get(k, False), 1.0, d)
-        frames.append({"time_s": 1e-7 * k, "step": 10 * k, "tool_x_m": tx * 1e-6,
-                       "position_m": np.column_stack([x, y]) * 1e-6, "phase": fibre.astype(np.int8),
-                       "damage": d.copy(), "alive": np.ones(x.size, bool)})
+    frames = sph_frames(c, fibre, hit, [0.0, 10.0, 20.0, 30.0])
     row, _ = analyse_result(read_result(_write_case(tmp_path, case, _history(scene, 0.1, 0.05), frames)))
     assert row["fibre_layers_failed"] == 2.0 and row["fibre_bending_share"] == 0.5
 

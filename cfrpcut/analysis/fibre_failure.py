@@ -103,7 +103,8 @@ def _fibre_items(frames, elements):
     """(initial positions µm, failed per frame) of the fibre items, or None: FEM frames
     (`element_alive`, `element_phase`, the mesh as `elements` or given) give element
     centroids and deletion; SPH frames (`phase`, `damage`) give particles and their damage
-    flag (the fibre's `damaged`, materials/fibre.py) or their removal as debris (`alive`)."""
+    flag (the fibre's `damaged`, materials/fibre.py; above `surface.DAMAGE_THRESHOLD`) or
+    their removal as debris (`alive`)."""
     first = frames[0]
     pos0 = np.asarray(first["position_m"], dtype=np.float64)[:, :2] * 1e6
     el = first.get("elements", elements)
@@ -115,11 +116,12 @@ def _fibre_items(frames, elements):
         failed = np.array([~np.asarray(frames[i]["element_alive"], bool)[fib] for i in range(len(frames))])
         return points, failed
     if "phase" in first and "damage" in first:
+        from cfrpcut.analysis.surface import DAMAGE_THRESHOLD
         fib = np.nonzero(np.asarray(first["phase"]) == FIBRE)[0]
         failed = []
         for i in range(len(frames)):
             fr = frames[i]
-            f = np.asarray(fr["damage"], dtype=np.float64)[fib] > 0.5
+            f = np.asarray(fr["damage"], dtype=np.float64)[fib] > DAMAGE_THRESHOLD
             if "alive" in fr:
                 f |= ~np.asarray(fr["alive"], bool)[fib]
             failed.append(f)
