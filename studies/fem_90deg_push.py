@@ -1,0 +1,142 @@
+"""FEM 90° push test: the first fibre layer pushed by the tool with every fibre unbreakable.
+
+docs/fem.md "The two failure sites under a push" gives the figures and what they show. The
+fibres get Xt = Xc = 100 GPa, so the tool pushes the first layer (centre line x_c = 6.25 µm at
+layer offset −6.25 µm) without cutting it; the shipped fibre criterion f = max(σ1/Xt, −σ3/Xc)
+with Table 1's Xt and Xc is then read after every block in two zones of that layer, as in
+"The two failure sites, block by block": the contact zone (initial centroid at most 2.5 µm
+below the cutting plane, `analysis.fibre_failure.BELOW_UM`), the root zone (from there down
+to 2 × the depth of cut, 30 µm, where the cut's layers break at their root) and the clamp
+(deeper, down to the micro zone's tie to the EHM, where a pushed layer's bending moment is
+largest).
+
+  --variant shipped   the shipped matrix and interface (they yield, fail and debond)
+  --variant elastic   matrix yield 5 GPa, interface strengths 10 GPa (Gc 100 N/mm, so that
+                      the cohesive law stays valid): a linear elastic contact problem
+
+Run (one thread; about 1 / 4 / 25 minutes per variant at 1 / 0.75 / 0.5 µm):
+
+    NUMBA_NUM_THREADS=1 python studies/fem_90deg_push.py run --seed 1 --variant elastic
+    python studies/fem_90deg_push.py table push-*.npz
+"""
+from __future__ import annotations
+
+import argparse
+import tempfile
+
+import numpy as np
+
+from cfrpcut.analysis.fibre_failure import BELOW_UM
+from cfrpcut.config.loading import load_case
+from cfrpcut.engine import layout as L
+from cfrpcut.runner import run_case
+
+CONFIG = "configs/fem-2d-90deg.yaml"
+OFFSET_UM = -6.25              # fibre centre lines at x = 12.5 k + 6.25 µm: the first one whole
+XC_UM = 6.25
+HALF_WIDTH_UM = 3.75           # D / 2
+XT_PA, XC_PA = 3.59e9, 3.0e9   # Table 1: the criterion read, not the one the run uses
+TOOL_X_UM = (-4, -3, -2, -1, 0, 1, 2, 3, 4, 5)
+ZONES = ("contact", "root", "clamp")
+COLUMNS = ("tool_x_um", "Fc_N_per_mm", "n_alive") + sum(
+    ((f"f_{z}", f"h_{z}_um") for z in ZONES), ())
+
+
+def overrides(seed_um: float, variant: str) -> dict:
+    ov = {"method.seed_um": seed_um, "output.n_frames": 2, "workpiece.layer_offset_um": OFFSET_UM,
+          "materials.fibre.Xt_GPa": 100.0, "materials.fibre.Xc_GPa": 100.0,
+          "name": f"push-{seed_um:g}-{variant}"}
+    if variant == "elastic":
+        ov.update({"materials.matrix.yield_MPa": 5000.0,
+                   "materials.matrix.hardening": [[0.0, 5000.0], [0.32, 6000.0]],
+                   "materials.interface.normal_strength_MPa": 10000.0,
+                   "materials.interface.shear_strength_MPa": 10000.0,
+                   "materials.interface.Gc_N_per_mm": 100.0})
+    return ov
+
+
+def fibre_index(stress: np.ndarray) -> np.ndarray:
+    """f = max(σ1/Xt, −σ3/Xc) of Voigt stresses (m, ≥4: xx, yy, zz, xy), plane strain."""
+    c = 0.5 * (stress[:, 0] + stress[:, 1])
+    r = np.hypot(0.5 * (stress[:, 0] - stress[:, 1]), stress[:, 3])
+    s1 = np.maximum(c + r, stress[:, 2])
+    s3 = np.minimum(c - r, stress[:, 2])
+    return np.maximum(s1 / XT_PA, -s3 / XC_PA)
+
+
+class _Stop(Exception):
+    pass
+
+
+def run(seed_um: float, variant: str, x_stop_um: float) -> np.ndarray:
+    case = load_case(CONFIG, overrides(seed_um, variant))
+    rows, ctx = [], {}
+
+    def block(_frac, st):
+        d = st.method
+        if "idx" not in ctx:
+            c0 = st.x[:, :2][d["quads"]].mean(axis=1) * 1e6
+            ctx["idx"] = idx = np.nonzero((d["phase"] == 1)
+                                          & (np.abs(c0[:, 0] - XC_UM) < HALF_WIDTH_UM))[0]
+            ctx["h"] = c0[idx, 1] + case.cut.depth_um      # height above the cutting plane
+        idx, h = ctx["idx"], ctx["h"]
+        f = fibre_index(d["stress"][idx])
+        hist = st.history[-1]
+        fc = float(hist[-1, L.HCOL["Fc_N"]]) * 1e-3 if len(hist) else np.nan
+        row = [float(st.sc[L.S_TOOL_X]) * 1e6, fc, float(d["alive"].sum())]
+        root_end = -2.0 * case.cut.depth_um
+        for zone in (h >= -BELOW_UM, (h < -BELOW_UM) & (h >= root_end), h < root_end):
+            j = int(np.argmax(np.where(zone, f, -np.inf)))
+            row += [f[j], h[j]]
+        rows.append(row)
+        if row[0] > x_stop_um:
+            raise _Stop
+
+    with tempfile.TemporaryDirectory() as out:
+        try:
+            run_case(case, out, progress=block)
+        except _Stop:
+            pass
+    return np.array(rows)
+
+
+def table(paths: list[str]) -> None:
+    print("tool x (µm):      " + " ".join(f"{x:5.0f}" for x in TOOL_X_UM))
+    for p in paths:
+        d = np.load(p)
+        r, label = d["rows"], str(d["label"])
+        tx = r[:, 0]
+        at = {c: np.interp(TOOL_X_UM, tx, r[:, k]) for k, c in enumerate(COLUMNS)}
+        print(label)
+        for c in ("Fc_N_per_mm",) + tuple(f"f_{z}" for z in ZONES):
+            print(f"  {c:<15} " + " ".join(f"{x:5.2f}" for x in at[c]))
+        reach = []
+        for z in ZONES:
+            hit = r[:, COLUMNS.index(f"f_{z}")] >= 1.0
+            reach.append(f"{z} {tx[np.argmax(hit)]:.2f}" if hit.any() else f"{z} -")
+        print(f"  f = 1 at tool x (µm): {', '.join(reach)}; {len(tx)} blocks; "
+              f"{r[-1, 2]:.0f} of {r[0, 2]:.0f} elements alive at the end")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    a = sub.add_parser("run")
+    a.add_argument("--seed", type=float, required=True, help="FEM seed, µm")
+    a.add_argument("--variant", choices=("shipped", "elastic"), required=True)
+    a.add_argument("--x-stop", type=float, default=6.0, help="tool x to stop at, µm")
+    a.add_argument("--out", help="result .npz (default push-SEED-VARIANT.npz)")
+    t = sub.add_parser("table")
+    t.add_argument("paths", nargs="+")
+    args = ap.parse_args()
+    if args.cmd == "run":
+        rows = run(args.seed, args.variant, args.x_stop)
+        out = args.out or f"push-{args.seed:g}-{args.variant}.npz"
+        np.savez(out, rows=rows, label=f"seed {args.seed:g} µm, {args.variant}")
+        print(f"{len(rows)} blocks -> {out}")
+    else:
+        table(args.paths)
+
+
+if __name__ == "__main__":
+    main()
