@@ -134,6 +134,7 @@ def run(
 
     Example: cfrpcut run configs/quickstart.yaml --out results --set method.spacing_um=1.5
     """
+    global _SKIP_FINALIZERS
     from cfrpcut.checkpoint import EXIT_SIGINT, RunInterrupted
     from cfrpcut.runner import RunError, run_case, scene_only_status, solver_for
 
@@ -151,6 +152,7 @@ def run(
     except RunInterrupted as e:
         import shlex
 
+        _SKIP_FINALIZERS = e.checkpoint is None
         typer.echo(f"error: {e}", err=True)
         if e.checkpoint is not None:
             cmd = ["cfrpcut", "run", str(config)]
@@ -163,6 +165,7 @@ def run(
         _note_earlier_result(case, out_dir)
         raise typer.Exit(e.exit_code) from None
     except KeyboardInterrupt:  # outside the run's own handlers (between its phases)
+        _SKIP_FINALIZERS = True
         typer.echo("error: interrupted before stepping started; no result was written", err=True)
         _note_earlier_result(case, out_dir)
         raise typer.Exit(EXIT_SIGINT) from None
@@ -381,6 +384,14 @@ app.command("campaign")(campaign)
 app.command("report")(report)
 
 
+# An interrupt during the scene build or the JIT compile can leave half-built LLVM objects
+# whose finalizers crash the interpreter at shutdown: CI once saw exit -11 instead of 130
+# after the one-line message (test_resume.test_sigint_while_the_kernels_compile_exits_130_in_one_line).
+# `run` sets this then, and the executable exits without finalizers; the run's own handlers
+# have closed and removed what it wrote by that point.
+_SKIP_FINALIZERS = False
+
+
 def console_main(argv: list[str] | None = None) -> None:
     """The `cfrpcut` executable: `app`, with Click's usage errors (a missing argument, an
     unknown option or command, a value of the wrong type) as one line `error: ...` and exit 2,
@@ -398,7 +409,14 @@ def console_main(argv: list[str] | None = None) -> None:
     except typer.Abort:
         raise SystemExit(1) from None
     # standalone_mode=False returns a typer.Exit's code, or the command's value (None)
-    raise SystemExit(code if isinstance(code, int) else 0)
+    code = code if isinstance(code, int) else 0
+    if _SKIP_FINALIZERS:
+        import os
+
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+    raise SystemExit(code)
 
 
 if __name__ == "__main__":  # pragma: no cover
