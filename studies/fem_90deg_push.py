@@ -29,6 +29,7 @@ import numpy as np
 from cfrpcut.analysis.fibre_failure import BELOW_UM
 from cfrpcut.config.loading import load_case
 from cfrpcut.engine import layout as L
+from cfrpcut.materials.voigt import principal_extremes
 from cfrpcut.runner import run_case
 
 CONFIG = "configs/fem-2d-90deg.yaml"
@@ -56,12 +57,10 @@ def overrides(seed_um: float, variant: str) -> dict:
 
 
 def fibre_index(stress: np.ndarray) -> np.ndarray:
-    """f = max(σ1/Xt, −σ3/Xc) of Voigt stresses (m, ≥4: xx, yy, zz, xy), plane strain."""
-    c = 0.5 * (stress[:, 0] + stress[:, 1])
-    r = np.hypot(0.5 * (stress[:, 0] - stress[:, 1]), stress[:, 3])
-    s1 = np.maximum(c + r, stress[:, 2])
-    s3 = np.minimum(c - r, stress[:, 2])
-    return np.maximum(s1 / XT_PA, -s3 / XC_PA)
+    """f = max(σ1/Xt, −σ3/Xc) of Voigt stresses (m, 6), the FEM's fibre criterion
+    (`materials.voigt.principal_extremes`, as fem/step.py reads it)."""
+    ext = np.array([principal_extremes(tuple(row)) for row in np.asarray(stress, np.float64)])
+    return np.maximum(ext[:, 0] / XT_PA, -ext[:, 1] / XC_PA)
 
 
 class _Stop(Exception):

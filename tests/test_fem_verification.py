@@ -56,6 +56,7 @@ from cfrpcut.fem.method import method_arrays
 from cfrpcut.fem.tie import build_tie
 from cfrpcut.materials import props as P
 from cfrpcut.materials.props import matrix_props, props_from_config
+from cfrpcut.materials.voigt import principal_extremes
 from cfrpcut.scene.tool import tool_geometry
 
 L_UM, H_UM, NX, NY = 160.0, 8.0, 80, 8          # L/h = 20, 8 through the thickness, 2:1 quads
@@ -253,12 +254,6 @@ def hertz_stress(x, z, a, p0):
     return sx, sz, txz
 
 
-def _most_compressive(sx, sz, txz, szz):
-    c = 0.5 * (sx + sz)
-    r = np.hypot(0.5 * (sx - sz), txz)
-    return np.minimum(c - r, szz)
-
-
 def hertz_indentation(seed_um, depth_um=0.4, radius_um=5.0):
     xr = _graded_line(seed_um, 3.0, 30.0)
     xs = np.concatenate([-xr[:0:-1], xr])
@@ -303,7 +298,7 @@ def hertz_indentation(seed_um, depth_um=0.4, radius_um=5.0):
     p0 = 2.0 * Pc / (math.pi * a)
     quads = st.method["quads"]
     sg = st.method["stress"]
-    fem = -_most_compressive(sg[:, 0], sg[:, 1], sg[:, 3], sg[:, 2])
+    fem = -np.array([principal_extremes(tuple(row))[1] for row in sg])
     g, w = np.polynomial.legendre.leggauss(6)
     W = np.outer(w, w) / 4.0
     c0 = x[quads].mean(axis=1)
@@ -314,7 +309,7 @@ def hertz_indentation(seed_um, depth_um=0.4, radius_um=5.0):
         xq, zq = np.meshgrid(0.5 * (lo[0] + hi[0]) + 0.5 * (hi[0] - lo[0]) * g,
                              -(0.5 * (lo[1] + hi[1]) + 0.5 * (hi[1] - lo[1]) * g), indexing="ij")
         sx, sz, txz = ((W * c).sum() for c in hertz_stress(xq, zq, a, p0))
-        exact[k] = -_most_compressive(sx, sz, txz, nu * (sx + sz))
+        exact[k] = -principal_extremes((sx, sz, nu * (sx + sz), txz, 0.0, 0.0))[1]
     top = np.abs(x[:, 1]) < 1e-12
     loaded = top & (fy > 1e-6 * fy.max())
     h = st.history_dict()

@@ -7,7 +7,6 @@ import numpy as np
 import pytest
 
 from cfrpcut.config.loading import load_case
-from cfrpcut.materials.voigt import principal_extremes
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -34,12 +33,12 @@ def test_push_study_configs_validate(variant):
     assert (case.materials.matrix.yield_MPa > 1000.0) == elastic
 
 
-def test_push_study_reads_the_fibre_criterion_of_the_solver():
+def test_push_study_reads_the_fibre_criterion_of_table_1():
     push = _study("fem_90deg_push")
-    rng = np.random.default_rng(3)
-    s = np.zeros((200, 6))
-    s[:, :4] = rng.normal(scale=2e9, size=(200, 4))      # plane strain: s[4] = s[5] = 0
-    want = [max(a / push.XT_PA, -b / push.XC_PA)
-            for a, b in (principal_extremes(tuple(row)) for row in s)]
-    # same closed form as voigt.principal_extremes' plane branch: equal to round-off
-    np.testing.assert_allclose(push.fibre_index(s), want, rtol=1e-12)
+    xt, xc = 3.59e9, 3.0e9                                # Table 1
+    s = np.zeros((4, 6))
+    s[0, 0] = xt                                          # tension along x at Xt
+    s[1, 1] = -xc                                         # compression along y at Xc
+    s[2, 3] = 1e9                                         # pure shear: principal ±τ
+    s[3, :3] = -2e9                                       # hydrostatic compression
+    np.testing.assert_allclose(push.fibre_index(s), [1.0, 1.0, 1e9 / xc, 2e9 / xc], rtol=1e-12)
