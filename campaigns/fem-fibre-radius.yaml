@@ -5,9 +5,9 @@
 # failure sites under a push"). Whether Fc and the failure site then stop depending on the
 # seed: the five layer offsets of campaigns/fem-seed-offsets.yaml at 1 µm, three of them at
 # 0.75 µm, one at 0.5 µm; R = 1 µm (the r1- cases) at 0.75 µm (three offsets) and 0.5 µm;
-# R = 1.5 µm (r1.5-) at 1 and 0.75 µm (three offsets each). The
-# longest cases first; measured: about 6 min a 1 µm case and 20 min a 0.75 µm case on one
-# thread beside another, 76 min a 0.5 µm case alone on two.
+# R = 1.5 µm (r1.5-) at 1 and 0.75 µm (three offsets each). The longest cases first;
+# measured: about 6 min a 1 µm case and 20 min a 0.75 µm case on one thread beside
+# another, 76 min a 0.5 µm case alone on two.
 version: 1
 name: fem-fibre-radius-2d
 description: "2D FEM at θ = 90°: the fibre criterion on the stress averaged over 2 µm (seeds 1 / 0.75 / 0.5 µm, layer offsets 0-10 µm), over 1 µm (seeds 0.75 / 0.5 µm) and over 1.5 µm (seeds 1 / 0.75 µm)"
