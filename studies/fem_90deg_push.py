@@ -30,6 +30,7 @@ from cfrpcut.analysis.fibre_failure import BELOW_UM
 from cfrpcut.config.loading import load_case
 from cfrpcut.engine import layout as L
 from cfrpcut.fem.nonlocal_fibre import averaged_index, averaging_weights
+from cfrpcut.materials.data import FIBRE
 from cfrpcut.materials.fibre import fibre_failure_index
 from cfrpcut.materials.props import ORTHO_NPROPS, ORTHO_XC, ORTHO_XT
 from cfrpcut.runner import run_case
@@ -38,7 +39,8 @@ CONFIG = "configs/fem-2d-90deg.yaml"
 OFFSET_UM = -6.25              # fibre centre lines at x = 12.5 k + 6.25 µm: the first one whole
 XC_UM = 6.25
 HALF_WIDTH_UM = 3.75           # D / 2
-XT_PA, XC_PA = 3.59e9, 3.0e9   # Table 1: the criterion read, not the one the run uses
+# Table 1's strengths: the criterion read, not the one the run uses (its fibres are unbreakable)
+XT_PA, XC_PA = FIBRE["Xt_GPa"] * 1e9, FIBRE["Xc_GPa"] * 1e9
 PF = np.zeros(ORTHO_NPROPS)
 PF[ORTHO_XT], PF[ORTHO_XC] = XT_PA, XC_PA
 TOOL_X_UM = (-4, -3, -2, -1, 0, 1, 2, 3, 4, 5)
