@@ -598,7 +598,8 @@ def test_damage_next_to_the_fixed_far_end_is_reported_apart_from_the_cut():
     """A damaged particle in the fixed far-end layer or within FAR_END_REACH spacings of it
     (a boundary artefact: docs/analysis.md "Damage depth") sets the far-end depth, not the
     damage depth; one just before that band is in the cut. The band: the workpiece length less
-    the fixed layer and FAR_END_REACH resolutions."""
+    FAR_END_REACH resolutions and less the fixed layer inside the workpiece that SPH results
+    written before 2026-12-25 record (`fixed_far_end_um`; since then it is outside)."""
     from cfrpcut.analysis.surface import FAR_END_REACH, damage_depths_sph_frame, far_end_x_um
 
     pos = workpiece(TOOL_Y + 2.0)  # material to x = 120
@@ -617,22 +618,37 @@ def test_damage_next_to_the_fixed_far_end_is_reported_apart_from_the_cut():
     assert at_entry == 0.0
 
 
-def test_scene_records_the_fixed_far_end_layer():
-    """SPH: `method.fixed_layers` spacings at x = x1 are fixed (sph.particles); FEM fixes the
-    face's nodes alone."""
+def test_sph_fixed_layers_lie_outside_the_workpiece_the_free_particles_tile():
+    """The free SPH particles tile the workpiece box (the lattice of `lattice_in_box`), as the
+    FEM mesh does, whose face nodes it fixes; the `fixed_layers` fixed layers continue the
+    lattice beyond the far end and below the bottom (corner included), each with the phase of
+    the nearest free lattice point. So neither method records a fixed layer inside the
+    workpiece (`fixed_far_end_um`, which SPH results before 2026-12-25 carry)."""
     from cfrpcut.config import validate_case
     from cfrpcut.scene.zones import build_scene
+    from cfrpcut.sph.particles import lattice_in_box, scene_particles
 
-    base = {"version": 1, "dimension": 2, "cut": {"length_um": 20.0}}
+    base = {"version": 1, "dimension": 2, "cut": {"length_um": 20.0},
+            "workpiece": {"fibre_orientation_deg": 90.0}}
     sph = build_scene(validate_case({**base, "method": {"kind": "sph", "spacing_um": 1.5, "fixed_layers": 4}}))
     fem = build_scene(validate_case({**base, "method": {"kind": "fem"}}))
-    assert sph.summary()["fixed_far_end_um"] == pytest.approx(6.0)
-    assert fem.summary()["fixed_far_end_um"] == 0.0
-    # the particles fixed at the far end are those within it
-    from cfrpcut.sph.particles import scene_particles
-
-    p = scene_particles(sph, spacing_um=1.5, fixed_layers=4, densities={"matrix": 1.0, "fibre": 1.0, "ehm": 1.0})
-    x_um, y_um = p.x[:, 0] * 1e6, p.x[:, 1] * 1e6
-    above_bottom = y_um > sph.workpiece.y0 + 6.0
-    far = x_um > sph.workpiece.x1 - sph.fixed_far_end_um
-    assert np.array_equal(p.fixed[above_bottom, 0], far[above_bottom]) and far.any()
+    assert "fixed_far_end_um" not in sph.summary() and "fixed_far_end_um" not in fem.summary()
+    wp, s = sph.workpiece, 1.5
+    p = scene_particles(sph, spacing_um=s, fixed_layers=4, densities={"matrix": 1.0, "fibre": 2.0, "ehm": 3.0})
+    x_um = p.x * 1e6
+    fixed = p.fixed[:, 0]
+    assert np.array_equal(p.fixed[:, 0], p.fixed[:, 1])
+    free = x_um[~fixed]
+    want = lattice_in_box(wp.x0, wp.x1, wp.y0, wp.y1, s)
+    np.testing.assert_allclose(np.sort(free, axis=0), np.sort(want, axis=0), atol=1e-9)
+    x_last, y_first = want[:, 0].max(), want[:, 1].min()
+    out = (x_um[:, 0] > x_last + 1e-9) | (x_um[:, 1] < y_first - 1e-9)
+    assert np.array_equal(fixed, out)
+    # four layers beyond x1 and below y0, on the same lattice: the extreme fixed centres
+    assert x_um[:, 0].max() == pytest.approx(x_last + 4 * s) and x_um[:, 1].min() == pytest.approx(y_first - 4 * s)
+    assert fixed.sum() == (4 * len(np.unique(want[:, 1])) + 4 * len(np.unique(want[:, 0])) + 16)
+    # a fixed particle's phase is that of the free point nearest to it (fibre layers run down
+    # through the bottom layers at 90°, so both phases occur there)
+    near = np.column_stack([np.minimum(x_um[:, 0], x_last), np.maximum(x_um[:, 1], y_first)])
+    key = {tuple(np.round(q, 6)): ph for q, ph in zip(free, p.phase[~fixed])}
+    assert all(key[tuple(np.round(q, 6))] == ph for q, ph in zip(near[fixed], p.phase[fixed]))

@@ -167,7 +167,6 @@ def test_plain_numbers_constructor_matches_from_case():
         depth_um=15.0, cut_length_um=case.cut.length_um, start_gap_um=2.0, micro_zone_depth_um=30.0,
         ahead_um=30.0, ehm_depth_um=30.0, edge_radius_um=5.0, rake_deg=25.0, clearance_deg=10.0,
         rake_face_length_um=60.0, flank_face_length_um=60.0, resolution_um=1.0, ramp_um=3.0,
-        fixed_far_end_um=3.0,
     )
     assert a.summary() == b.summary()
 

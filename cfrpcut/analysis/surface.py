@@ -514,10 +514,12 @@ def cut_start_um(scene_attrs) -> float:
 
 def far_end_x_um(scene_attrs) -> float:
     """Where the material next to the workpiece's fixed far end begins (µm): the far face less
-    the fixed layer (`fixed_far_end_um`: SPH `method.fixed_layers` spacings, FEM 0, the face's
-    nodes) and FAR_END_REACH resolutions. The damage depth leaves that material out: a fixed
-    particle moves only with the tool's push through its neighbours (the measured case is in
-    docs/analysis.md "Damage depth"). +inf when the attributes have no `workpiece_length_um`."""
+    FAR_END_REACH resolutions (and less `fixed_far_end_um`, the fixed layer inside the
+    workpiece that SPH results written before 2026-12-25 record: since then the SPH's fixed
+    layers lie beyond the far face, as the FEM's fixed face nodes lie on it). The damage depth
+    leaves that material out: next to the fixed layer it moves only with the tool's push
+    through its neighbours (the measured case is in docs/analysis.md "Damage depth"). +inf
+    when the attributes have no `workpiece_length_um`."""
     if "workpiece_length_um" not in scene_attrs:
         return math.inf
     fixed = float(scene_attrs.get("fixed_far_end_um", 0.0))

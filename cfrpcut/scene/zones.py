@@ -181,9 +181,6 @@ class Scene:
     tool_front_um: float
     tool_contact_x_um: float
     micro_fibre_fraction: float = field(default=float("nan"))
-    #: thickness of the fixed layer at the far end x = x1 (SPH: `method.fixed_layers`
-    #: spacings; FEM: 0, the face's nodes); the damage depth leaves the material next to it out
-    fixed_far_end_um: float = 0.0
 
     # --- construction ---------------------------------------------------------------
     @classmethod
@@ -211,7 +208,6 @@ class Scene:
         ehm_element_size_um: float = 10.0,
         ramp_um: float = 0.0,
         speed_mm_per_min: float = 500.0,
-        fixed_far_end_um: float = 0.0,
     ) -> "Scene":
         """Build and check a scene from plain numbers; raises ValueError naming the fields."""
         res_field = "method.spacing_um" if method == "sph" else "method.seed_um"
@@ -279,7 +275,7 @@ class Scene:
             ehm_element_size_um=ehm_element_size_um, method=method, resolution_um=resolution_um,
             workpiece=workpiece, micro_zone=micro, ehm_zone=ehm,
             tool_start_um=(x_start, y_cut), tool_end_um=(x_end, y_cut), tool_front_um=front,
-            tool_contact_x_um=x_contact, fixed_far_end_um=fixed_far_end_um,
+            tool_contact_x_um=x_contact,
         )
         object.__setattr__(scene, "micro_fibre_fraction", scene._sample_micro_fraction())
         return scene
@@ -311,7 +307,6 @@ class Scene:
             flank_face_length_um=float(tool.flank_face_length_um),
             resolution_um=resolution,
             method=kind,
-            fixed_far_end_um=float(m.fixed_layers * m.spacing_um) if kind == "sph" else 0.0,
         )
 
     # --- queries --------------------------------------------------------------------
@@ -436,7 +431,6 @@ class Scene:
             "ehm_depth_um": self.ehm_depth_um,
             "ehm_element_size_um": self.ehm_element_size_um,
             "micro_fibre_fraction": self.micro_fibre_fraction,
-            "fixed_far_end_um": self.fixed_far_end_um,
             "damage_depth_rule_um": rules.damage_depth_um(self.layout.theta_deg),
             "edge_radius_um": self.tool.edge_radius,
             "rake_deg": self.tool.rake_deg,

@@ -9,8 +9,9 @@ contact offset s/2 puts the particle's surface on y = 0.
 - phase: 0 matrix, 1 fibre (`scene.phase_at`) in the micro zone, 2 EHM in the EHM zone
   (the EHM zone is SPH particles with EHM properties for now: recorded in /provenance);
 - mass per unit width m = ρ_phase s² (kg/m), the phase's density from the case;
-- fixed DOFs: the bottom and the far-end (x = x1) layers, `fixed_layers` spacings thick
-  (≥ 2h by the config's rule, so every free particle has full kernel support);
+- fixed DOFs: `fixed_layers` layers of the same lattice beyond the far end (x > x1) and
+  below the bottom (y < y0), outside the workpiece, which the free particles tile as the FEM
+  mesh does (≥ 2h by the config's rule, so every free particle has full kernel support);
 - EHM flag: phase 2 (tool contact with it is a health failure, engine).
 """
 
@@ -65,26 +66,33 @@ def scene_particles(scene, *, spacing_um: float, fixed_layers: int, densities: d
     """Particles of `scene` (docs/scene.md frame, µm in, SI out).
 
     densities: {"matrix": kg/m³, "fibre": kg/m³, "ehm": kg/m³}. fixed_layers: thickness of
-    the fixed bottom and far-end layers in spacings.
+    the fixed layers below the bottom and beyond the far end, in spacings.
     """
     s = float(spacing_um)
     wp = scene.workpiece
-    p_um = lattice_in_box(wp.x0, wp.x1, wp.y0, wp.y1, s)
-    zone = np.asarray(scene.zone_at(p_um))
+    free = lattice_in_box(wp.x0, wp.x1, wp.y0, wp.y1, s)
+    # the fixed layers continue the lattice beyond the far end and below the bottom, so that
+    # the free particles tile the workpiece the FEM meshes, whose face nodes it fixes
+    cols, rows = np.unique(free[:, 0]), np.unique(free[:, 1])
+    k = np.arange(1, fixed_layers + 1)
+    gx, gy = np.meshgrid(np.concatenate([cols, cols[-1] + k * s]),
+                         np.concatenate([rows[0] - k[::-1] * s, rows]))
+    p_um = np.column_stack([gx.ravel(), gy.ravel()])
+    outside = (p_um[:, 0] > cols[-1]) | (p_um[:, 1] < rows[0])
+    # a fixed particle takes the material of the nearest free lattice point: it does not move,
+    # but its stress follows the velocity gradient its free neighbours give it, like any particle
+    inside = np.column_stack([np.minimum(p_um[:, 0], cols[-1]), np.maximum(p_um[:, 1], rows[0])])
+    zone = np.asarray(scene.zone_at(inside))
     if np.any(zone < 0):
         raise ValueError("a lattice point fell outside the workpiece (scene/zones)")
-    phase = np.where(zone == 1, EHM, np.asarray(scene.phase_at(p_um)).astype(np.int64)).astype(np.int64)
+    phase = np.where(zone == 1, EHM, np.asarray(scene.phase_at(inside)).astype(np.int64)).astype(np.int64)
     rho = np.empty(phase.shape[0])
     rho[phase == MATRIX] = densities["matrix"]
     rho[phase == FIBRE] = densities["fibre"]
     rho[phase == EHM] = densities["ehm"]
     s_m = s * 1e-6
     mass = rho * s_m * s_m
-    t = fixed_layers * s
-    # fixed: the particle's cell lies within `t` of the bottom or the far end (cell centres
-    # are s/2 inside, so the k-th layer's centre is at (k − ½)s)
-    fixed_node = (p_um[:, 1] < wp.y0 + t) | (p_um[:, 0] > wp.x1 - t)
-    fixed = np.column_stack([fixed_node, fixed_node])
+    fixed = np.column_stack([outside, outside])
     return Particles(x=np.ascontiguousarray(p_um * 1e-6), phase=phase, mass=mass, rho0=rho,
                      fixed=fixed, offset=np.full(phase.shape[0], 0.5 * s_m),
                      ehm=(phase == EHM).astype(np.uint8), spacing=s_m)
