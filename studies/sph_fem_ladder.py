@@ -16,7 +16,8 @@ the methods' forces at one rung and not at the one before belongs to the ingredi
 
 The full cut (every ingredient) is the paper-2d campaign (docs/report.md).
 
-Run (one thread; 1 µm: 5-80 s a push and 10-210 s the cut; 0.5 µm: 20-430 s a push):
+Run (one thread; 1 µm: 5-80 s a push, 10-210 s the cut; 0.5 µm: 20-620 s a push, 90-3300 s
+the cut):
 
     NUMBA_NUM_THREADS=1 python studies/sph_fem_ladder.py run elastic-matrix sph 1
     python studies/sph_fem_ladder.py table ladder-*.npz
