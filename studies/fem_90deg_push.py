@@ -45,6 +45,15 @@ PF = np.zeros(ORTHO_NPROPS)
 PF[ORTHO_XT], PF[ORTHO_XC] = XT_PA, XC_PA
 TOOL_X_UM = (-4, -3, -2, -1, 0, 1, 2, 3, 4, 5)
 ZONES = ("contact", "root", "clamp")
+# the overrides of the variants (also the SPH-against-FEM ladder's, studies/sph_fem_ladder.py)
+SHORT = {"cut.length_um": 10.0, "workpiece.ahead_um": 30.0}
+UNBREAKABLE_FIBRE = {"materials.fibre.Xt_GPa": 100.0, "materials.fibre.Xc_GPa": 100.0}
+ELASTIC_MATRIX = {"materials.matrix.yield_MPa": 5000.0,
+                  "materials.matrix.hardening": [[0.0, 5000.0], [0.32, 6000.0]]}
+# strengths 10 GPa, Gc 100 N/mm so that the cohesive law stays valid: interfaces that hold
+STRONG_INTERFACE = {"materials.interface.normal_strength_MPa": 10000.0,
+                    "materials.interface.shear_strength_MPa": 10000.0,
+                    "materials.interface.Gc_N_per_mm": 100.0}
 COLUMNS = ("tool_x_um", "Fc_N_per_mm", "n_alive") + sum(
     ((f"f_{z}", f"h_{z}_um") for z in ZONES), ())
 
@@ -53,17 +62,11 @@ def overrides(seed_um: float, variant: str, short: bool = False) -> dict:
     """The case's overrides; short: 10 µm of cut and 30 µm ahead (a 40 µm workpiece, a third of
     the elements, for the finest seeds; the pushed layer is 34 µm from the far end)."""
     ov = {"method.seed_um": seed_um, "output.n_frames": 2, "workpiece.layer_offset_um": OFFSET_UM,
-          "materials.fibre.Xt_GPa": 100.0, "materials.fibre.Xc_GPa": 100.0,
-          "name": f"push-{seed_um:g}-{variant}"}
+          **UNBREAKABLE_FIBRE, "name": f"push-{seed_um:g}-{variant}"}
     if short:
-        ov.update({"cut.length_um": 10.0, "workpiece.ahead_um": 30.0,
-                   "name": f"push-{seed_um:g}-{variant}-short"})
+        ov.update({**SHORT, "name": f"push-{seed_um:g}-{variant}-short"})
     if variant == "elastic":
-        ov.update({"materials.matrix.yield_MPa": 5000.0,
-                   "materials.matrix.hardening": [[0.0, 5000.0], [0.32, 6000.0]],
-                   "materials.interface.normal_strength_MPa": 10000.0,
-                   "materials.interface.shear_strength_MPa": 10000.0,
-                   "materials.interface.Gc_N_per_mm": 100.0})
+        ov.update({**ELASTIC_MATRIX, **STRONG_INTERFACE})
     return ov
 
 

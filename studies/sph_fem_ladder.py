@@ -25,6 +25,7 @@ the cut):
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import json
 import tempfile
 from pathlib import Path
@@ -35,25 +36,25 @@ from cfrpcut.config.loading import load_case
 from cfrpcut.results.hdf5 import read_result
 from cfrpcut.runner import run_case
 
+_spec = importlib.util.spec_from_file_location(
+    "fem_90deg_push", Path(__file__).resolve().with_name("fem_90deg_push.py"))
+push = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(push)             # the push study's variants, not a copy of them
+
 ROOT = Path(__file__).resolve().parents[1]
 CONFIGS = {m: ROOT / "configs" / f"{m}-2d-90deg.yaml" for m in ("sph", "fem")}
 RESOLUTION = {"sph": "method.spacing_um", "fem": "method.seed_um"}
 # 2D layers at Vf = 0.01 lie 750 µm apart; shifted by 100 µm none falls in the 50 µm workpiece
 NO_FIBRE = {"workpiece.fibre_volume_fraction": 0.01, "workpiece.layer_offset_um": 100.0}
-ELASTIC_MATRIX = {"materials.matrix.yield_MPa": 5000.0,
-                  "materials.matrix.hardening": [[0.0, 5000.0], [0.32, 6000.0]]}
-UNBREAKABLE_FIBRE = {"materials.fibre.Xt_GPa": 100.0, "materials.fibre.Xc_GPa": 100.0,
-                     "workpiece.layer_offset_um": -6.25}        # the first layer whole at x = 2.5-10 µm
-STRONG_INTERFACE = {"materials.interface.normal_strength_MPa": 10000.0,
-                    "materials.interface.shear_strength_MPa": 10000.0,
-                    "materials.interface.Gc_N_per_mm": 100.0}
-PUSH = {"cut.length_um": 10.0, "workpiece.ahead_um": 30.0}
+UNBREAKABLE_FIBRE = {**push.UNBREAKABLE_FIBRE,
+                     "workpiece.layer_offset_um": push.OFFSET_UM}   # the first layer whole at x = 2.5-10 µm
+PUSH = push.SHORT                # a 10 µm push on a 40 µm workpiece
 CUT = {"cut.length_um": 40.0, "workpiece.ahead_um": 30.0}
 RUNGS = {
-    "elastic-matrix": {**PUSH, **NO_FIBRE, **ELASTIC_MATRIX},
-    "elastic-90": {**PUSH, **UNBREAKABLE_FIBRE, **ELASTIC_MATRIX, **STRONG_INTERFACE},
+    "elastic-matrix": {**PUSH, **NO_FIBRE, **push.ELASTIC_MATRIX},
+    "elastic-90": {**PUSH, **UNBREAKABLE_FIBRE, **push.ELASTIC_MATRIX, **push.STRONG_INTERFACE},
     "matrix-cut": {**CUT, **NO_FIBRE},
-    "unbreakable-90": {**PUSH, **UNBREAKABLE_FIBRE, **STRONG_INTERFACE},
+    "unbreakable-90": {**PUSH, **UNBREAKABLE_FIBRE, **push.STRONG_INTERFACE},
 }
 PUSH_AT_UM = (3.0, 5.0, 7.0)     # tool travel at which a push is read (contact from ~1 µm)
 PUSH_MEAN_UM = (1.0, 8.0)        # and averaged over this travel (the tool's work per travel)
